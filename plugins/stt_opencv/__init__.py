@@ -1,0 +1,1 @@
+"""stt-bench built-in plugin package (placeholder until its issue lands)."""

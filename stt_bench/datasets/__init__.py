@@ -1,0 +1,5 @@
+"""Datasets: the sequence model and the layout loaders (OTB, STT, VOT, synthetic)."""
+
+from stt_bench.datasets.base import Dataset, DatasetError, DatasetSpec, Sequence, read_rgb
+
+__all__ = ["Dataset", "DatasetError", "DatasetSpec", "Sequence", "read_rgb"]

@@ -1,0 +1,151 @@
+"""The sequence and dataset model every layout loader produces and every stage consumes."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Dataset", "DatasetError", "DatasetSpec", "Sequence", "read_rgb"]
+
+
+class DatasetError(ValueError):
+    """Bad dataset input: the message names the file (and line) and what was expected."""
+
+
+def read_rgb(path: Path) -> np.ndarray:
+    """Decode one frame as an H x W x 3 uint8 RGB array, or raise DatasetError naming it."""
+    import cv2  # local: keeps `import stt_bench` light
+
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if image is None:
+        raise DatasetError(f"{path}: cannot decode image (missing, empty or not an image file)")
+    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+
+
+@dataclass
+class Sequence:
+    """One video with one target.
+
+    ``ground_truth`` is N x 4 float64 ``[x, y, w, h]`` (NaN rows: target absent); ``frames``
+    lists the N image files in order (empty for an annotation-only sequence, which can be
+    evaluated but not run). ``frame_attributes`` maps an attribute code to an N-long bool
+    array where per-frame labels are known. ``init_omit`` holds 1-based, inclusive frame
+    intervals (relative to this sequence's first frame) never used to start a run (TRE).
+    ``start_frame`` is the number of the first frame in the original video (OTB ranges).
+    """
+
+    name: str
+    frames: list[Path]
+    ground_truth: np.ndarray
+    attributes: tuple[str, ...] = ()
+    frame_attributes: dict[str, np.ndarray] = field(default_factory=dict)
+    init_omit: tuple[tuple[int, int], ...] = ()
+    start_frame: int = 1
+    image_size: tuple[int, int] | None = None  # (width, height) when known without decoding
+    subset: str | None = None
+    aliases: tuple[str, ...] = ()
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.ground_truth.shape[0])
+
+    @property
+    def has_images(self) -> bool:
+        return len(self.frames) > 0
+
+    def frame(self, index: int) -> np.ndarray:
+        """Frame ``index`` (0-based) as RGB uint8."""
+        if not self.frames:
+            raise DatasetError(f"sequence {self.name!r} has ground truth but no images: "
+                               "it can be evaluated (`stt-bench report`) but not run")
+        return read_rgb(self.frames[index])
+
+    @property
+    def init_box(self) -> np.ndarray:
+        return np.asarray(self.ground_truth[0], dtype=np.float64)
+
+
+@dataclass
+class Dataset:
+    """A named collection of sequences plus the evaluation facts that belong to it."""
+
+    name: str
+    sequences: list[Sequence]
+    precision_threshold: float = 20.0
+    attribute_names: dict[str, str] = field(default_factory=dict)  # code -> long name
+    subsets: dict[str, list[str]] = field(default_factory=dict)  # subset -> sequence names
+    splits: dict[str, list[str]] = field(default_factory=dict)  # "train"/"test" -> names
+    root: Path | None = None
+    description: str = ""
+
+    def __len__(self) -> int:
+        return len(self.sequences)
+
+    def __iter__(self) -> Iterator[Sequence]:
+        return iter(self.sequences)
+
+    def names(self) -> list[str]:
+        return [s.name for s in self.sequences]
+
+    def __getitem__(self, name: str) -> Sequence:
+        for seq in self.sequences:
+            if seq.name == name or name in seq.aliases:
+                return seq
+        raise KeyError(f"dataset {self.name!r} has no sequence {name!r}")
+
+    def resolve(self, name: str) -> str | None:
+        """The canonical name of ``name`` (an alias or exact name), or None."""
+        try:
+            return self[name].name
+        except KeyError:
+            return None
+
+    def select(self, names: list[str] | None = None, split: str | None = None) -> Dataset:
+        """A copy restricted to a split and/or named sequences (aliases accepted)."""
+        seqs = self.sequences
+        if split is not None:
+            if split not in self.splits:
+                have = ", ".join(sorted(self.splits)) or "none"
+                raise DatasetError(f"dataset {self.name!r} has no split {split!r} "
+                                   f"(splits: {have})")
+            keep = set(self.splits[split])
+            seqs = [s for s in seqs if s.name in keep]
+        if names:
+            chosen = []
+            for n in names:
+                canonical = self.resolve(n)
+                if canonical is None:
+                    raise DatasetError(f"dataset {self.name!r} has no sequence {n!r}")
+                chosen.append(canonical)
+            seqs = [s for s in seqs if s.name in set(chosen)]
+        kept = {s.name for s in seqs}
+        return Dataset(
+            name=self.name, sequences=list(seqs), precision_threshold=self.precision_threshold,
+            attribute_names=dict(self.attribute_names),
+            subsets={k: [n for n in v if n in kept] for k, v in self.subsets.items()},
+            splits={k: [n for n in v if n in kept] for k, v in self.splits.items()},
+            root=self.root, description=self.description,
+        )
+
+
+@dataclass(frozen=True)
+class DatasetSpec:
+    """What a plugin contributes for one dataset name.
+
+    ``load(root)`` returns the :class:`Dataset`; ``root`` is the folder the user gave
+    (``--root``, STT_BENCH_DATA or the config file) or None, which a dataset that
+    needs one rejects with a clear error. ``source`` is filled in by the registry.
+    """
+
+    name: str
+    load: Callable[[Path | None], Dataset]
+    description: str = ""
+    layout: str = ""
+    precision_threshold: float = 20.0
+    needs_root: bool = True
+    default_root: Path | None = None
+    source: str = field(default="", compare=False)

@@ -1,0 +1,1 @@
+"""Procedural synthetic surgical sequences (stt-synth presets) and real-image stills."""

@@ -1,0 +1,174 @@
+"""Plugin discovery (entry points, --plugin, STT_BENCH_PLUGINS) and name resolution.
+
+A plugin that fails to import or whose hook raises is reported as one warning line and left
+out; everything else keeps working. Two specs with one name are an error naming both sources.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import os
+import sys
+import warnings
+from collections.abc import Iterable
+from importlib.metadata import entry_points
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import pluggy
+
+from stt_bench import hookspecs
+from stt_bench.datasets.base import Dataset, DatasetSpec
+from stt_bench.tracker import Tracker, TrackerSpec, build_params
+
+__all__ = ["PluginWarning", "Registry", "RegistryError"]
+
+ENTRY_POINT_GROUP = "stt_bench"
+ENV_PLUGINS = "STT_BENCH_PLUGINS"
+
+
+class RegistryError(LookupError):
+    """An unknown or ambiguous tracker / dataset name."""
+
+
+class PluginWarning(UserWarning):
+    """A plugin could not be loaded; the rest of the registry still works."""
+
+
+def _import_plugin(ref: str) -> ModuleType:
+    """Import ``ref``: a path to a .py file or a dotted module name."""
+    path = Path(ref)
+    if ref.endswith(".py") or path.is_file():
+        if not path.is_file():
+            raise FileNotFoundError(f"plugin file {ref} does not exist")
+        mod_name = f"stt_bench_plugin_{path.stem}_{abs(hash(str(path.resolve()))) % 10**8}"
+        spec = importlib.util.spec_from_file_location(mod_name, path)
+        if spec is None or spec.loader is None:
+            raise ImportError(f"cannot import {ref}")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[mod_name] = module
+        spec.loader.exec_module(module)
+        return module
+    return importlib.import_module(ref)
+
+
+class Registry:
+    """The trackers and datasets contributed by every discovered plugin."""
+
+    def __init__(self, plugins: Iterable[str] = (), *, entry_point_plugins: bool = True,
+                 env: bool = True) -> None:
+        self.pm = pluggy.PluginManager(hookspecs.PROJECT)
+        self.pm.add_hookspecs(hookspecs)
+        self.problems: list[str] = []
+        self.versions: dict[str, str] = {}
+        if entry_point_plugins:
+            for ep in entry_points(group=ENTRY_POINT_GROUP):
+                self._register(f"entry point {ep.name!r} ({ep.value})", ep.load, ep.name,
+                               ep.dist.version if ep.dist else "")
+        refs = list(plugins)
+        if env and os.environ.get(ENV_PLUGINS):
+            refs += [r for r in os.environ[ENV_PLUGINS].split(os.pathsep) if r]
+        for ref in refs:
+            self._register(f"plugin {ref!r}", lambda r=ref: _import_plugin(r), ref, "")
+        self._trackers: dict[str, TrackerSpec] | None = None
+        self._datasets: dict[str, DatasetSpec] | None = None
+
+    def _warn(self, message: str) -> None:
+        self.problems.append(message)
+        warnings.warn(message, PluginWarning, stacklevel=3)
+
+    def _register(self, label: str, load: Any, name: str, version: str) -> None:
+        try:
+            module = load()
+        except Exception as exc:  # noqa: BLE001 - any import failure is reported, not fatal
+            self._warn(f"stt-bench: skipping {label}: {type(exc).__name__}: {exc}")
+            return
+        if self.pm.is_registered(module):
+            return
+        if self.pm.has_plugin(name):
+            name = f"{name}@{getattr(module, '__file__', id(module))}"
+        self.pm.register(module, name=name)
+        self.versions[name] = version or str(getattr(module, "__version__", ""))
+
+    def _collect(self, hook_name: str) -> dict[str, Any]:
+        found: dict[str, Any] = {}
+        hook = getattr(self.pm.hook, hook_name)
+        for impl in hook.get_hookimpls():
+            try:
+                specs = list(impl.function() or [])
+            except Exception as exc:  # noqa: BLE001
+                self._warn(f"stt-bench: plugin {impl.plugin_name!r} failed in {hook_name}: "
+                           f"{type(exc).__name__}: {exc}")
+                continue
+            for spec in specs:
+                spec = _with_source(spec, impl.plugin_name, self.versions.get(impl.plugin_name))
+                if spec.name in found:
+                    kind = "trackers" if hook_name.endswith("trackers") else "datasets"
+                    raise RegistryError(
+                        f"two {kind} are named {spec.name!r}: one from plugin "
+                        f"{found[spec.name].source!r}, one from plugin {spec.source!r}; "
+                        "uninstall or rename one of them")
+                found[spec.name] = spec
+        return dict(sorted(found.items()))
+
+    # --- trackers ----------------------------------------------------------------------
+
+    def trackers(self) -> dict[str, TrackerSpec]:
+        if self._trackers is None:
+            self._trackers = self._collect("stt_bench_trackers")
+        return self._trackers
+
+    def tracker_spec(self, name: str) -> TrackerSpec:
+        specs = self.trackers()
+        if name not in specs:
+            raise RegistryError(f"unknown tracker {name!r}; available: "
+                                f"{', '.join(specs) or '(none)'} (see `stt-bench list trackers`)")
+        return specs[name]
+
+    def make_tracker(self, name: str, overrides: dict[str, Any] | None = None,
+                     seed: int = 0) -> Tracker:
+        spec = self.tracker_spec(name)
+        return spec.factory(build_params(spec, overrides), seed)
+
+    # --- datasets ----------------------------------------------------------------------
+
+    def datasets(self) -> dict[str, DatasetSpec]:
+        if self._datasets is None:
+            self._datasets = self._collect("stt_bench_datasets")
+        return self._datasets
+
+    def dataset_spec(self, name: str) -> DatasetSpec:
+        specs = self.datasets()
+        if name not in specs:
+            raise RegistryError(f"unknown dataset {name!r}; available: "
+                                f"{', '.join(specs) or '(none)'} (see `stt-bench list datasets`)")
+        return specs[name]
+
+    def load_dataset(self, name: str, root: str | Path | None = None) -> Dataset:
+        spec = self.dataset_spec(name)
+        return spec.load(Path(root).expanduser() if root is not None else None)
+
+
+def _with_source(spec: Any, plugin: str, version: str | None) -> Any:
+    import dataclasses
+
+    if not isinstance(spec, TrackerSpec | DatasetSpec):
+        raise RegistryError(f"plugin {plugin!r} returned {type(spec).__name__}, "
+                            "expected TrackerSpec or DatasetSpec")
+    changes: dict[str, Any] = {"source": plugin}
+    if isinstance(spec, TrackerSpec) and not spec.version and version:
+        changes["version"] = version
+    return dataclasses.replace(spec, **changes)
+
+
+_default: Registry | None = None
+
+
+def default_registry() -> Registry:
+    """The registry of installed plugins and STT_BENCH_PLUGINS (built once per process)."""
+    global _default
+    if _default is None:
+        _default = Registry()
+    return _default
