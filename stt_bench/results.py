@@ -1,0 +1,186 @@
+"""The results store: where result files live, and atomic reading/writing of them.
+
+Layout (the one pysot-toolkit reads)::
+
+    <results>/<dataset>/<tracker>/<sequence>.txt        x,y,w,h per frame, line 1 = init box
+    <results>/<dataset>/<tracker>/<sequence>_time.txt   seconds per frame (line 1 = init)
+    <results>/<dataset>/<tracker>/<sequence>.error.txt  traceback when the tracker raised
+    <results>/<dataset>/<tracker>/run.json              the manifest of the last run
+
+A sequence is complete when its box file exists: the time file is written first and the box
+file last, each by temp file + rename, so an interrupted run never leaves a half file behind.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "ResultFileError",
+    "ResultStore",
+    "atomic_write_text",
+    "fps_summary",
+    "format_boxes",
+    "read_boxes",
+    "read_times",
+]
+
+_SPLIT = re.compile(r"[,\s]+")
+
+
+class ResultFileError(ValueError):
+    """A result file that cannot be read: names the file and line."""
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` so readers see the old file or the whole new one."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def format_boxes(boxes: np.ndarray) -> str:
+    """Comma-separated x,y,w,h with 4 decimals; NaN/inf are written as returned."""
+    rows = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+    return "".join(",".join(f"{v:.4f}" for v in row) + "\n" for row in rows)
+
+
+def read_boxes(path: Path) -> np.ndarray:
+    """N x 4 float64 boxes from a result file (comma, tab or space separated)."""
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError as exc:
+        raise ResultFileError(f"{path}: cannot read result file ({exc.strerror})") from None
+    while lines and not lines[-1].strip():
+        lines.pop()
+    rows = []
+    for number, line in enumerate(lines, start=1):
+        parts = [p for p in _SPLIT.split(line.strip()) if p]
+        if len(parts) != 4:
+            raise ResultFileError(f"{path}, line {number}: expected 4 numbers x,y,w,h, "
+                                  f"got {len(parts)} in {line.strip()!r}")
+        try:
+            rows.append([float(p) for p in parts])
+        except ValueError:
+            raise ResultFileError(f"{path}, line {number}: expected numbers, got "
+                                  f"{line.strip()!r}") from None
+    return np.asarray(rows, dtype=np.float64).reshape(-1, 4)
+
+
+def read_times(path: Path) -> np.ndarray:
+    """Per-frame seconds from a ``_time.txt`` file (one number per line)."""
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8").split()
+    except OSError as exc:
+        raise ResultFileError(f"{path}: cannot read time file ({exc.strerror})") from None
+    try:
+        return np.asarray([float(v) for v in lines], dtype=np.float64)
+    except ValueError as exc:
+        raise ResultFileError(f"{path}: expected one number of seconds per line ({exc})") from None
+
+
+def fps_summary(times: np.ndarray) -> dict[str, float]:
+    """Speed figures of one sequence from its per-frame times (line 1 = init).
+
+    tracking FPS = (N-1) / sum(update times); FPS incl. init = N / total time;
+    per-frame update latency percentiles in milliseconds.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    if t.size == 0:
+        return {"fps": float("nan"), "fps_with_init": float("nan"), "init_s": float("nan"),
+                "latency_p50_ms": float("nan"), "latency_p95_ms": float("nan"),
+                "latency_p99_ms": float("nan")}
+    updates = t[1:]
+    total_updates = float(updates.sum())
+    fps = (updates.size / total_updates) if total_updates > 0 else float("nan")
+    if updates.size:
+        p50, p95, p99 = (float(v) * 1e3 for v in np.percentile(updates, [50, 95, 99]))
+    else:
+        p50 = p95 = p99 = float("nan")
+    total = float(t.sum())
+    return {
+        "fps": fps,
+        "fps_with_init": t.size / total if total > 0 else float("nan"),
+        "init_s": float(t[0]),
+        "latency_p50_ms": p50,
+        "latency_p95_ms": p95,
+        "latency_p99_ms": p99,
+    }
+
+
+@dataclass(frozen=True)
+class ResultStore:
+    """Paths of the results of one results folder (``--results``)."""
+
+    root: Path
+
+    def tracker_dir(self, dataset: str, tracker: str) -> Path:
+        return Path(self.root) / dataset / tracker
+
+    def boxes_path(self, dataset: str, tracker: str, sequence: str) -> Path:
+        return self.tracker_dir(dataset, tracker) / f"{sequence}.txt"
+
+    def times_path(self, dataset: str, tracker: str, sequence: str) -> Path:
+        return self.tracker_dir(dataset, tracker) / f"{sequence}_time.txt"
+
+    def error_path(self, dataset: str, tracker: str, sequence: str) -> Path:
+        return self.tracker_dir(dataset, tracker) / f"{sequence}.error.txt"
+
+    def manifest_path(self, dataset: str, tracker: str) -> Path:
+        return self.tracker_dir(dataset, tracker) / "run.json"
+
+    def is_complete(self, dataset: str, tracker: str, sequence: str) -> bool:
+        return self.boxes_path(dataset, tracker, sequence).is_file()
+
+    def write_sequence(self, dataset: str, tracker: str, sequence: str,
+                       boxes: np.ndarray, times: np.ndarray) -> None:
+        """Store one finished sequence: times first, boxes last (boxes = complete)."""
+        self.error_path(dataset, tracker, sequence).unlink(missing_ok=True)
+        atomic_write_text(self.times_path(dataset, tracker, sequence),
+                          "".join(f"{t:.7f}\n" for t in np.asarray(times, dtype=np.float64)))
+        atomic_write_text(self.boxes_path(dataset, tracker, sequence), format_boxes(boxes))
+
+    def write_error(self, dataset: str, tracker: str, sequence: str, text: str) -> None:
+        atomic_write_text(self.error_path(dataset, tracker, sequence), text)
+
+    def clear_sequence(self, dataset: str, tracker: str, sequence: str) -> None:
+        for p in (self.boxes_path(dataset, tracker, sequence),
+                  self.times_path(dataset, tracker, sequence),
+                  self.error_path(dataset, tracker, sequence)):
+            p.unlink(missing_ok=True)
+
+    def trackers(self, dataset: str) -> list[str]:
+        """Tracker folders present for ``dataset`` (sorted)."""
+        base = Path(self.root) / dataset
+        if not base.is_dir():
+            return []
+        return sorted(p.name for p in base.iterdir() if p.is_dir() and not p.name.startswith("."))
+
+    def read_manifest(self, dataset: str, tracker: str) -> dict[str, Any] | None:
+        path = self.manifest_path(dataset, tracker)
+        if not path.is_file():
+            return None
+        try:
+            return json.loads(path.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as exc:
+            raise ResultFileError(
+                f"{path}, line {exc.lineno}: not valid JSON ({exc.msg})") from None
