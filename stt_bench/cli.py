@@ -1,0 +1,317 @@
+"""Command-line interface: argument parsing only; each command calls one function."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import textwrap
+import warnings
+from pathlib import Path
+from typing import Any
+
+from stt_bench import __version__
+
+DEFAULT_DATASET = "stt-synth"
+
+EXAMPLES = """\
+examples:
+  stt-bench run --trackers ours,rtmdnet,csrt          # embedded synthetic set, no data needed
+  stt-bench run --trackers kcf --dataset otb --root ~/data/OTB100 --jobs 2
+  stt-bench run --trackers csrt --set csrt.padding=3 --sequences seq001,seq002
+  stt-bench report --dataset otb --root ~/data/OTB100 --format latex --out report/
+  stt-bench list trackers
+  stt-bench train --tracker ours --dataset stt-synth-full --split train --out ours.pt
+
+Results go to <results>/<dataset>/<tracker>/<sequence>.txt (x,y,w,h per frame) with
+<sequence>_time.txt (seconds per frame) and run.json (the manifest); a rerun skips complete
+sequences. Docs: docs/ in the source tree.
+"""
+
+
+class UsageError(Exception):
+    """A bad command line: reported in one line, exit status 2."""
+
+
+# --- parsing helpers ---------------------------------------------------------------------
+
+
+def _names(text: str | None) -> list[str]:
+    return [t.strip() for t in (text or "").split(",") if t.strip()]
+
+
+def parse_sets(items: list[str], trackers: list[str] | None = None) -> dict[str, dict[str, str]]:
+    """``["csrt.padding=3"]`` -> ``{"csrt": {"padding": "3"}}``; values parsed later by type."""
+    out: dict[str, dict[str, str]] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        tracker, dot, param = key.partition(".")
+        if not sep or not dot or not tracker or not param:
+            raise UsageError(f"--set {item!r}: expected TRACKER.PARAM=VALUE, e.g. csrt.padding=3")
+        if trackers is not None and tracker not in trackers:
+            raise UsageError(f"--set {item!r}: tracker {tracker!r} is not among --trackers "
+                             f"({', '.join(trackers)})")
+        out.setdefault(tracker, {})[param] = value
+    return out
+
+
+def _install_warning_format() -> None:
+    """Print our warnings as the single line they are, without file/line noise."""
+    original = warnings.showwarning
+
+    def show(message: Any, category: type, filename: str, lineno: int, file: Any = None,
+             line: str | None = None) -> None:
+        text = str(message)
+        if text.startswith("stt-bench") or category.__module__.startswith("stt_bench"):
+            print(text if text.startswith("stt-bench") else f"stt-bench: {text}",
+                  file=sys.stderr)
+        else:
+            original(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
+
+
+def _registry(args: argparse.Namespace) -> Any:
+    from stt_bench.registry import Registry
+
+    return Registry(args.plugin or [])
+
+
+def _load_dataset(registry: Any, args: argparse.Namespace) -> Any:
+    """The dataset of ``args`` restricted to --split / --sequences.
+
+    Without either, a dataset that has a ``test`` split is restricted to it (the paper's
+    evaluation protocol); ``--split all`` takes every sequence.
+    """
+    dataset = registry.load_dataset(args.dataset, args.root)
+    split = getattr(args, "split", None)
+    names = _names(getattr(args, "sequences", None)) or None
+    if split is None and "test" in dataset.splits and not names:
+        split = "test"
+    if split == "all":
+        split = None
+    return dataset.select(names, split=split)
+
+
+# --- commands ----------------------------------------------------------------------------
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from stt_bench.runner import run_benchmark
+
+    trackers = _names(args.trackers)
+    if not trackers:
+        raise UsageError("--trackers needs at least one name (see `stt-bench list trackers`)")
+    overrides = parse_sets(args.set, trackers)
+    registry = _registry(args)
+    for name in trackers:  # fail fast on unknown names and bad --set before loading data
+        from stt_bench.tracker import build_params
+
+        build_params(registry.tracker_spec(name), overrides.get(name))
+    dataset = _load_dataset(registry, args)
+    if len(dataset) == 0:
+        raise UsageError(f"dataset {dataset.name!r} selection is empty")
+    summary = run_benchmark(
+        registry, dataset, trackers, Path(args.results), overrides=overrides, jobs=args.jobs,
+        threads=args.threads, force=args.force, seed=args.seed,
+        progress=not args.quiet, plugins=args.plugin or [],
+        command=["stt-bench", *sys.argv[1:]],
+    )
+    print(f"\nRun summary ({dataset.name}, results in {Path(args.results) / dataset.name}):")
+    print(summary.table())
+    print()
+    status = _report(dataset, Path(args.results), trackers, fmt="md", out=None,
+                     precision_threshold=None, preset="otb", plots=False)
+    if summary.failed:
+        print(f"stt-bench: {len(summary.failed)} job(s) failed; tracebacks are in the "
+              "<sequence>.error.txt files", file=sys.stderr)
+        return 1
+    return status
+
+
+def _report(dataset: Any, results: Path, trackers: list[str] | None, **kwargs: Any) -> int:
+    from stt_bench.report import run_report
+
+    return run_report(dataset, results, trackers=trackers, **kwargs)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    registry = _registry(args)
+    dataset = _load_dataset(registry, args)
+    return _report(dataset, Path(args.results), _names(args.trackers) or None, fmt=args.format,
+                   out=Path(args.out) if args.out else None,
+                   precision_threshold=args.precision_threshold, preset=args.preset,
+                   plots=not args.no_plots)
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    registry = _registry(args)
+    if args.what == "trackers":
+        from stt_bench.tracker import describe_params
+
+        for name, spec in registry.trackers().items():
+            print(f"{name:<14} {spec.source:<12} {spec.description}")
+            if args.verbose:
+                for pname, ptype, default in describe_params(spec.params):
+                    print(f"{'':<16}{spec.name}.{pname} ({ptype}) = {default!r}")
+        if not registry.trackers():
+            print("(no trackers registered)")
+        return 0
+    from stt_bench.datasets.listing import describe_datasets
+
+    for row in describe_datasets(registry):
+        count = row.get("sequences")
+        state = f"{count} sequences" if count is not None else f"unavailable: {row.get('reason')}"
+        print(f"{row['name']:<16} {row.get('source', ''):<10} {row.get('layout', ''):<10} "
+              f"{state}; root: {row.get('root') or '-'}")
+        if args.verbose and row.get("description"):
+            print(f"{'':<18}{row['description']}")
+    return 0
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from stt_bench.tracker import build_params
+
+    registry = _registry(args)
+    spec = registry.tracker_spec(args.tracker)
+    if spec.trainer is None:
+        raise UsageError(f"tracker {args.tracker!r} has no offline training")
+    params = build_params(spec, parse_sets(args.set, [args.tracker]).get(args.tracker))
+    dataset = registry.load_dataset(args.dataset, args.root)
+    if args.split != "all":
+        dataset = dataset.select(None, split=args.split)
+    spec.trainer(dataset=dataset, out=Path(args.out), params=params, seed=args.seed,
+                 epochs=args.epochs, resume=not args.no_resume, progress=not args.quiet)
+    return 0
+
+
+def cmd_dataset_generate(args: argparse.Namespace) -> int:
+    from stt_bench.datasets.synthetic import generate_preset
+
+    path = generate_preset(args.name, Path(args.out), progress=not args.quiet)
+    print(f"wrote {args.name} in STT layout to {path}")
+    return 0
+
+
+# --- parser ------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--plugin", action="append", metavar="MODULE_OR_FILE.py",
+                        help="load a plugin module or .py file (repeatable); "
+                             "STT_BENCH_PLUGINS adds more")
+    data = argparse.ArgumentParser(add_help=False)
+    data.add_argument("--dataset", default=DEFAULT_DATASET,
+                      help=f"dataset name (default: {DEFAULT_DATASET}, the embedded synthetic "
+                           "set; see `stt-bench list datasets`)")
+    data.add_argument("--root", help="dataset folder (overrides STT_BENCH_DATA and the config)")
+    data.add_argument("--sequences", metavar="A,B", help="only these sequences")
+    data.add_argument("--split", help="train, test or all (default: test where the dataset "
+                                      "has splits, else all)")
+
+    fmt = argparse.RawDescriptionHelpFormatter
+    parser = argparse.ArgumentParser(
+        prog="stt-bench", formatter_class=fmt, epilog=EXAMPLES,
+        description="Benchmark real-time surgical-instrument trackers with OTB one-pass "
+                    "evaluation (success AUC, precision at the dataset's pixel threshold, FPS).")
+    parser.add_argument("--version", action="version", version=f"stt-bench {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    run = sub.add_parser("run", parents=[common, data], formatter_class=fmt,
+                         help="run trackers over a dataset and print the comparison table",
+                         description=textwrap.dedent("""\
+        Run each tracker on each sequence in the common timed loop (frames are decoded in a
+        prefetch thread; only init/update are timed), write the results atomically, then
+        print the comparison table. Complete sequences are skipped, so an interrupted run
+        resumes; a tracker that raises is recorded and the run goes on (exit status 1)."""))
+    run.add_argument("--trackers", required=True, metavar="A,B",
+                     help="comma-separated tracker names, e.g. ours,rtmdnet,csrt")
+    run.add_argument("--results", default="results", help="results folder (default: ./results)")
+    run.add_argument("--jobs", type=int, default=1,
+                     help="worker processes; each gets cores/jobs threads (default 1)")
+    run.add_argument("--threads", type=int, help="threads per job (default: cores / jobs)")
+    run.add_argument("--force", action="store_true", help="re-run complete sequences")
+    run.add_argument("--set", action="append", metavar="TRACKER.PARAM=VALUE",
+                     help="set a tracker parameter (repeatable), e.g. csrt.padding=3")
+    run.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=cmd_run)
+
+    rep = sub.add_parser("report", parents=[common, data], formatter_class=fmt,
+                         help="evaluate stored results: tables and plots",
+                         description="Evaluate the results in --results against the dataset's "
+                                     "ground truth (our layout, or got10k / pysot / pytracking "
+                                     "/ OTB .mat results) and write tables and plots.")
+    rep.add_argument("--results", default="results", help="results folder (default: ./results)")
+    rep.add_argument("--trackers", metavar="A,B", help="only these trackers (default: all found)")
+    rep.add_argument("--format", default="md", choices=["md", "csv", "latex", "json"],
+                     help="table format printed (default md)")
+    rep.add_argument("--out", help="write tables, plots (PNG, PDF) and index.html here")
+    rep.add_argument("--precision-threshold", type=float, metavar="PX",
+                     help="ranking threshold in pixels (default: the dataset's; STT 50, OTB 20)")
+    rep.add_argument("--preset", default="otb", choices=["otb", "got10k", "pysot", "pytracking"],
+                     help="metric rules (default otb: the MATLAB toolkit's)")
+    rep.add_argument("--no-plots", action="store_true", help="tables only")
+    rep.set_defaults(func=cmd_report)
+
+    lst = sub.add_parser("list", parents=[common], help="list registered trackers or datasets")
+    lst.add_argument("what", choices=["trackers", "datasets"])
+    lst.add_argument("-v", "--verbose", action="store_true", help="show parameters / details")
+    lst.set_defaults(func=cmd_list)
+
+    train = sub.add_parser("train", parents=[common], formatter_class=fmt,
+                           help="offline training of a tracker that supports it",
+                           description="Offline (multi-domain) training, e.g. "
+                                       "stt-bench train --tracker ours --dataset stt-synth-full "
+                                       "--split train --out ours.pt")
+    train.add_argument("--tracker", required=True)
+    train.add_argument("--dataset", default="stt-synth-full")
+    train.add_argument("--root")
+    train.add_argument("--split", default="train", help="train (default), test or all")
+    train.add_argument("--out", required=True, help="weights file to write")
+    train.add_argument("--epochs", type=int)
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--set", action="append", metavar="TRACKER.PARAM=VALUE")
+    train.add_argument("--no-resume", action="store_true",
+                       help="ignore an existing checkpoint beside --out")
+    train.add_argument("--quiet", action="store_true")
+    train.set_defaults(func=cmd_train)
+
+    ds = sub.add_parser("dataset", help="dataset tools")
+    ds_sub = ds.add_subparsers(dest="dataset_command", metavar="ACTION", required=True)
+    gen = ds_sub.add_parser("generate", help="write a synthetic preset in STT layout")
+    gen.add_argument("name", help="stt-synth or stt-synth-full")
+    gen.add_argument("--out", required=True)
+    gen.add_argument("--quiet", action="store_true")
+    gen.set_defaults(func=cmd_dataset_generate)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    _install_warning_format()
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    from stt_bench.datasets.base import DatasetError
+    from stt_bench.registry import RegistryError
+    from stt_bench.results import ResultFileError
+    from stt_bench.runner import RunError
+    from stt_bench.tracker import ParameterError
+
+    try:
+        return int(args.func(args) or 0)
+    except (UsageError, ParameterError, RegistryError, DatasetError, ResultFileError,
+            RunError, FileNotFoundError, NotADirectoryError) as exc:
+        message = exc.args[0] if isinstance(exc, KeyError | LookupError) and exc.args else exc
+        print(f"stt-bench: error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("stt-bench: interrupted; complete sequences are kept, rerun to resume",
+              file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

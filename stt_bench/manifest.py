@@ -1,0 +1,89 @@
+"""Run manifests: everything needed to know how a result folder was produced."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+from datetime import UTC, datetime
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from typing import Any
+
+from stt_bench.results import ResultFileError, atomic_write_text
+
+__all__ = ["cpu_model", "environment", "now_iso", "record_run"]
+
+
+def now_iso() -> str:
+    return datetime.now(UTC).isoformat(timespec="seconds")
+
+
+def _dist_version(name: str) -> str | None:
+    try:
+        return version(name)
+    except PackageNotFoundError:
+        return None
+
+
+def cpu_model() -> str:
+    """The CPU model name (Linux /proc/cpuinfo), falling back to platform.processor()."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def environment() -> dict[str, Any]:
+    """Versions of the interpreter and numeric libraries, the CPU and the thread settings."""
+    env: dict[str, Any] = {
+        "stt_bench": _dist_version("stt-bench"),
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "cpu": cpu_model(),
+        "cpu_count": os.cpu_count(),
+        "numpy": _dist_version("numpy"),
+        "opencv": None,
+        "torch": None,
+        "threads": {},
+    }
+    if "cv2" in sys.modules or _dist_version("opencv-contrib-python-headless"):
+        import cv2
+
+        env["opencv"] = cv2.__version__
+        env["threads"]["opencv"] = cv2.getNumThreads()
+    if "torch" in sys.modules:  # only report torch if something loaded it
+        import torch
+
+        env["torch"] = torch.__version__
+        env["threads"]["torch"] = torch.get_num_threads()
+        env["threads"]["torch_interop"] = torch.get_num_interop_threads()
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        if os.environ.get(var):
+            env["threads"][var] = os.environ[var]
+    return env
+
+
+def record_run(path: Path, run: dict[str, Any]) -> None:
+    """Append ``run`` to the manifest at ``path`` (a JSON object with a ``runs`` list).
+
+    The top-level keys mirror the latest run so a reader can take ``run.json`` at face value;
+    ``runs`` keeps the history of resumed runs into the same folder.
+    """
+    path = Path(path)
+    history: list[dict[str, Any]] = []
+    if path.is_file():
+        try:
+            history = list(json.loads(path.read_text(encoding="utf-8")).get("runs", []))
+        except json.JSONDecodeError as exc:
+            raise ResultFileError(f"{path}, line {exc.lineno}: manifest is not valid JSON "
+                                  f"({exc.msg}); move it away to start a fresh run") from None
+    if history and history[-1].get("run_id") == run.get("run_id"):
+        history[-1] = run
+    else:
+        history.append(run)
+    atomic_write_text(path, json.dumps({**run, "runs": history}, indent=2, default=str) + "\n")

@@ -1,0 +1,424 @@
+"""The common timed loop and the job scheduler.
+
+For each (tracker, sequence) job: a fresh tracker, frames decoded by a background prefetch
+thread into a bounded queue, ``time.perf_counter`` around ``init`` and each ``update`` only,
+results written atomically. A tracker that raises is recorded in ``<seq>.error.txt`` and the
+run goes on. ``jobs > 1`` runs jobs in worker processes with cores / jobs threads each.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import random
+import sys
+import threading
+import time
+import traceback
+import uuid
+import warnings
+import zlib
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stt_bench.datasets.base import Dataset, Sequence
+from stt_bench.manifest import environment, now_iso, record_run
+from stt_bench.registry import Registry
+from stt_bench.results import ResultStore, fps_summary
+from stt_bench.tracker import Tracker, build_params, params_to_dict
+
+__all__ = [
+    "FramePrefetcher",
+    "JobOutcome",
+    "RunError",
+    "RunSummary",
+    "configure_threads",
+    "job_seed",
+    "run_benchmark",
+    "track_sequence",
+]
+
+
+class RunError(RuntimeError):
+    """A run that cannot start (annotation-only data, parameter clash with old results)."""
+
+
+# --- frames ------------------------------------------------------------------------------
+
+
+class FramePrefetcher:
+    """Decode a sequence's frames in a background thread into a bounded queue.
+
+    Decoding therefore never runs inside the timed region; ``depth`` bounds the memory held
+    (a 1920x1080 RGB frame is 6 MB).
+    """
+
+    _END = object()
+
+    def __init__(self, sequence: Sequence, depth: int = 8, start: int = 0) -> None:
+        self.sequence = sequence
+        self._queue: queue.Queue[Any] = queue.Queue(maxsize=max(1, depth))
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._work, args=(start,), daemon=True,
+                                        name=f"prefetch-{sequence.name}")
+        self._thread.start()
+
+    def _work(self, start: int) -> None:
+        try:
+            for index in range(start, len(self.sequence)):
+                frame = self.sequence.frame(index)
+                while not self._stop.is_set():
+                    try:
+                        self._queue.put(frame, timeout=0.1)
+                        break
+                    except queue.Full:
+                        continue
+                if self._stop.is_set():
+                    return
+            self._queue.put(self._END)
+        except BaseException as exc:  # noqa: BLE001 - handed to the consumer
+            self._queue.put(exc)
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        while True:
+            item = self._queue.get()
+            if item is self._END:
+                return
+            if isinstance(item, BaseException):
+                raise item
+            yield item
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+
+    def __enter__(self) -> FramePrefetcher:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass
+class TrackOutput:
+    boxes: np.ndarray  # N x 4
+    times: np.ndarray  # N seconds; [0] = init
+    confidences: np.ndarray  # N (NaN where the tracker gave none)
+
+
+def _as_box(result: Any, frame: int) -> tuple[np.ndarray, float]:
+    confidence = float("nan")
+    if isinstance(result, tuple) and len(result) == 2 and np.ndim(result[1]) == 0:
+        result, confidence = result[0], float(result[1])
+    box = np.asarray(result, dtype=np.float64).reshape(-1)
+    if box.shape != (4,):
+        raise TypeError(f"update() on frame {frame + 1} returned {np.shape(result)} values; "
+                        "expected a box [x, y, w, h] or (box, confidence)")
+    return box, confidence
+
+
+def track_sequence(tracker: Tracker, sequence: Sequence, *, prefetch: int = 8,
+                   on_frame: Callable[[], None] | None = None) -> TrackOutput:
+    """Run ``tracker`` over ``sequence`` in the timed loop (tracker time only)."""
+    n = len(sequence)
+    boxes = np.empty((n, 4), dtype=np.float64)
+    times = np.empty(n, dtype=np.float64)
+    conf = np.full(n, np.nan, dtype=np.float64)
+    init_box = sequence.init_box.copy()
+    clock = time.perf_counter
+    with FramePrefetcher(sequence, depth=prefetch) as frames:
+        for i, image in enumerate(frames):
+            if i == 0:
+                start = clock()
+                tracker.init(image, init_box.copy())
+                times[0] = clock() - start
+                boxes[0] = init_box
+            else:
+                start = clock()
+                result = tracker.update(image)
+                times[i] = clock() - start
+                boxes[i], conf[i] = _as_box(result, i)
+            if on_frame is not None:
+                on_frame()
+    return TrackOutput(boxes, times, conf)
+
+
+# --- jobs --------------------------------------------------------------------------------
+
+
+def job_seed(seed: int, tracker: str, sequence: str) -> int:
+    """A per-job seed that depends on nothing but the names: reruns and --jobs agree."""
+    return zlib.crc32(f"{seed}:{tracker}:{sequence}".encode()) & 0x7FFFFFFF
+
+
+def _seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    if "torch" in sys.modules:
+        import torch
+
+        torch.manual_seed(seed)
+    if "cv2" in sys.modules:
+        sys.modules["cv2"].setRNGSeed(seed)
+
+
+def configure_threads(threads: int) -> None:
+    """Set torch and OpenCV thread counts for this process."""
+    threads = max(1, int(threads))
+    import cv2
+
+    cv2.setNumThreads(threads)
+    try:
+        import torch
+    except ImportError:  # torch is a dependency, but a tracker-only install may lack it
+        return
+    torch.set_num_threads(threads)
+
+
+@dataclass
+class JobSpec:
+    dataset: str
+    tracker: str
+    sequence: Sequence
+    overrides: dict[str, Any]
+    seed: int
+    results: Path
+
+
+@dataclass
+class JobOutcome:
+    tracker: str
+    sequence: str
+    status: str  # "done" | "failed"
+    frames: int = 0
+    invalid_boxes: int = 0
+    fps: float = float("nan")
+    error: str = ""
+
+
+def _execute_job(registry: Registry, job: JobSpec,
+                 on_frame: Callable[[], None] | None = None) -> JobOutcome:
+    store = ResultStore(job.results)
+    seed = job_seed(job.seed, job.tracker, job.sequence.name)
+    try:
+        spec = registry.tracker_spec(job.tracker)
+        _seed_everything(seed)
+        tracker = spec.factory(build_params(spec, job.overrides), seed)
+        out = track_sequence(tracker, job.sequence, on_frame=on_frame)
+    except Exception as exc:  # noqa: BLE001 - one failing job must not end the run
+        text = (f"tracker {job.tracker!r} failed on sequence {job.sequence.name!r}\n"
+                + traceback.format_exc())
+        store.write_error(job.dataset, job.tracker, job.sequence.name, text)
+        return JobOutcome(job.tracker, job.sequence.name, "failed",
+                          error=f"{type(exc).__name__}: {exc}")
+    store.write_sequence(job.dataset, job.tracker, job.sequence.name, out.boxes, out.times)
+    b = out.boxes
+    invalid = int((~np.isfinite(b).all(axis=1) | (b[:, 2] <= 0) | (b[:, 3] <= 0)).sum())
+    return JobOutcome(job.tracker, job.sequence.name, "done", frames=len(b),
+                      invalid_boxes=invalid, fps=fps_summary(out.times)["fps"])
+
+
+# Worker-process state: one registry per worker, built once by the initializer.
+_WORKER_REGISTRY: Registry | None = None
+
+
+def _worker_init(plugins: list[str], threads: int) -> None:
+    global _WORKER_REGISTRY
+    warnings.simplefilter("ignore")  # the parent already reported plugin problems
+    configure_threads(threads)
+    _WORKER_REGISTRY = Registry(plugins)
+
+
+def _worker_run(job: JobSpec) -> JobOutcome:
+    assert _WORKER_REGISTRY is not None
+    return _execute_job(_WORKER_REGISTRY, job)
+
+
+# --- the run -----------------------------------------------------------------------------
+
+
+@dataclass
+class RunSummary:
+    dataset: str
+    results: Path
+    outcomes: list[JobOutcome] = field(default_factory=list)
+    skipped: list[tuple[str, str]] = field(default_factory=list)
+
+    @property
+    def failed(self) -> list[JobOutcome]:
+        return [o for o in self.outcomes if o.status == "failed"]
+
+    def table(self) -> str:
+        """Plain per-tracker summary of this run (speed, failures, invalid boxes)."""
+        rows = ["| tracker | sequences run | skipped (complete) | failed | invalid boxes | "
+                "mean FPS |", "|---|---:|---:|---:|---:|---:|"]
+        names = sorted({o.tracker for o in self.outcomes} | {t for t, _ in self.skipped})
+        for name in names:
+            mine = [o for o in self.outcomes if o.tracker == name]
+            done = [o for o in mine if o.status == "done"]
+            fps = np.nanmean([o.fps for o in done]) if done else float("nan")
+            rows.append(f"| {name} | {len(done)} | {sum(t == name for t, _ in self.skipped)} | "
+                        f"{len(mine) - len(done)} | {sum(o.invalid_boxes for o in done)} | "
+                        f"{fps:.1f} |")
+        return "\n".join(rows)
+
+
+def _check_params(store: ResultStore, dataset: str, tracker: str,
+                  params: dict[str, Any], force: bool) -> None:
+    """Refuse to mix results made with other parameters into one folder (unless --force)."""
+    manifest = store.read_manifest(dataset, tracker)
+    if manifest is None or force:
+        return
+    old = manifest.get("params")
+    if old is not None and old != params:
+        changed = sorted(k for k in set(old) | set(params) if old.get(k) != params.get(k))
+        raise RunError(
+            f"{store.manifest_path(dataset, tracker)}: existing results of {tracker!r} were made "
+            f"with other parameters ({', '.join(changed)}); use --force to re-run them, or "
+            "another --results folder")
+
+
+def run_benchmark(
+    registry: Registry,
+    dataset: Dataset,
+    trackers: list[str],
+    results: Path,
+    *,
+    overrides: dict[str, dict[str, Any]] | None = None,
+    jobs: int = 1,
+    threads: int | None = None,
+    force: bool = False,
+    seed: int = 0,
+    progress: bool = True,
+    plugins: Iterable[str] = (),
+    command: list[str] | None = None,
+) -> RunSummary:
+    """Run every (tracker, sequence) job of ``dataset`` and store the results.
+
+    Complete sequences are skipped unless ``force``; failures are recorded and the run goes
+    on. Returns what happened; the caller decides the exit status.
+    """
+    overrides = overrides or {}
+    store = ResultStore(Path(results))
+    missing_images = [s.name for s in dataset if not s.has_images]
+    if missing_images:
+        where = f" under {dataset.root}" if dataset.root else ""
+        raise RunError(f"dataset {dataset.name!r}{where} has ground truth but no images for "
+                       f"{', '.join(missing_images[:5])}{' ...' if len(missing_images) > 5 else ''}"
+                       "; `run` needs the frames (`report` can evaluate existing results)")
+    jobs = max(1, int(jobs))
+    cores = os.cpu_count() or 1
+    threads = threads or max(1, cores // jobs)
+    specs = {name: registry.tracker_spec(name) for name in trackers}
+    params = {name: params_to_dict(build_params(specs[name], overrides.get(name)))
+              for name in trackers}
+    for name in trackers:
+        _check_params(store, dataset.name, name, params[name], force)
+
+    summary = RunSummary(dataset.name, store.root)
+    todo: list[JobSpec] = []
+    for name in trackers:
+        for seq in dataset:
+            if force:
+                store.clear_sequence(dataset.name, name, seq.name)
+            elif store.is_complete(dataset.name, name, seq.name):
+                summary.skipped.append((name, seq.name))
+                continue
+            todo.append(JobSpec(dataset.name, name, seq, dict(overrides.get(name, {})), seed,
+                                store.root))
+
+    run_id = uuid.uuid4().hex[:12]
+    started = now_iso()
+    if jobs == 1:
+        configure_threads(threads)
+    env = environment()
+
+    def manifest(name: str, end: str | None) -> None:
+        mine = [o for o in summary.outcomes if o.tracker == name]
+        record_run(store.manifest_path(dataset.name, name), {
+            "run_id": run_id,
+            "tracker": name,
+            "tracker_source": specs[name].source,
+            "tracker_version": specs[name].version,
+            "params": params[name],
+            "dataset": dataset.name,
+            "dataset_root": str(dataset.root) if dataset.root else None,
+            "sequences": [s.name for s in dataset],
+            "seed": seed,
+            "jobs": jobs,
+            "threads_per_job": threads,
+            "command": command if command is not None else sys.argv,
+            "started": started,
+            "ended": end,
+            "status": "running" if end is None else "finished",
+            "completed": [o.sequence for o in mine if o.status == "done"],
+            "failed": {o.sequence: o.error for o in mine if o.status == "failed"},
+            "skipped": [s for t, s in summary.skipped if t == name],
+            "invalid_boxes": sum(o.invalid_boxes for o in mine),
+            "environment": env,
+        })
+
+    for name in trackers:
+        manifest(name, None)
+
+    total_frames = sum(len(j.sequence) for j in todo)
+    bar = _progress_bar(total_frames, progress and bool(todo))
+
+    def finish(outcome: JobOutcome) -> None:
+        summary.outcomes.append(outcome)
+        if outcome.status == "failed":
+            warnings.warn(f"stt-bench: {outcome.tracker} failed on {outcome.sequence}: "
+                          f"{outcome.error} (traceback in "
+                          f"{store.error_path(dataset.name, outcome.tracker, outcome.sequence)})",
+                          RuntimeWarning, stacklevel=2)
+        if bar is not None:
+            bar.set_postfix_str(f"{len(summary.outcomes)}/{len(todo)} jobs", refresh=False)
+
+    try:
+        if jobs == 1:
+            for job in todo:
+                if bar is not None:
+                    bar.set_description(f"{job.tracker} {job.sequence.name}", refresh=False)
+                frames_seen = [0]
+
+                def tick(n: list[int] = frames_seen) -> None:
+                    n[0] += 1
+                    bar.update(1)
+
+                outcome = _execute_job(registry, job, on_frame=tick if bar else None)
+                if bar is not None and outcome.status == "failed":
+                    bar.update(len(job.sequence) - frames_seen[0])
+                finish(outcome)
+        elif todo:
+            ctx = get_context("spawn")  # fork after torch/OpenCV threads start is unsafe
+            with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init,
+                                     initargs=(list(plugins), threads)) as pool:
+                pending = {pool.submit(_worker_run, job): job for job in todo}
+                while pending:
+                    done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        job = pending.pop(fut)
+                        finish(fut.result())
+                        if bar is not None:
+                            bar.update(len(job.sequence))
+    finally:
+        if bar is not None:
+            bar.close()
+        for name in trackers:
+            manifest(name, now_iso())
+    return summary
+
+
+def _progress_bar(total: int, enabled: bool) -> Any:
+    if not enabled or not sys.stdout.isatty():
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="frame", dynamic_ncols=True, smoothing=0.1)
+
