@@ -1,1 +1,5 @@
-"""stt-bench built-in plugin package (placeholder until its issue lands)."""
+"""OpenCV-contrib trackers (KCF, CSRT, MOSSE, MIL, MedianFlow, TLD, Boosting) for stt-bench."""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
