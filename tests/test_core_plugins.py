@@ -1,0 +1,106 @@
+"""The plugin contract: entry points, --plugin files, collisions and broken plugins."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from stt_bench.registry import PluginWarning, Registry, RegistryError
+from stt_bench.tracker import ParameterError, build_params, describe_params
+from tests.conftest import REPO, TESTS, TOY_PLUGIN, run_cli
+
+EXAMPLE = REPO / "docs" / "examples" / "stt-bench-ncc"
+
+
+def test_plugin_file_contributes_trackers_and_datasets(toy_registry: Registry) -> None:
+    assert {"toy-static", "toy-sleep", "toy-walk", "toy-raise"} <= set(toy_registry.trackers())
+    assert {"toy", "toy-hd"} <= set(toy_registry.datasets())
+    assert toy_registry.tracker_spec("toy-sleep").source == str(TOY_PLUGIN)
+
+
+def test_name_collision_names_both_sources() -> None:
+    reg = Registry([str(TOY_PLUGIN), str(TESTS / "plugins" / "clash_plugin.py")],
+                   entry_point_plugins=False, env=False)
+    with pytest.raises(RegistryError) as err:
+        reg.trackers()
+    message = str(err.value)
+    assert "toy-static" in message
+    assert "toy_plugin.py" in message and "clash_plugin.py" in message
+
+
+def test_broken_plugin_is_one_warning_and_the_rest_works() -> None:
+    broken = TESTS / "plugins" / "broken_plugin.py"
+    with pytest.warns(PluginWarning, match="broken_plugin.py.*broken on purpose"):
+        reg = Registry([str(broken), str(TOY_PLUGIN)], entry_point_plugins=False, env=False)
+    assert len(reg.problems) == 1
+    assert "toy-walk" in reg.trackers()
+
+
+def test_broken_plugin_on_the_command_line_is_one_line(tmp_path: Path) -> None:
+    broken = TESTS / "plugins" / "broken_plugin.py"
+    proc = run_cli("list", "trackers", "--plugin", str(broken), "--plugin", str(TOY_PLUGIN))
+    assert proc.returncode == 0, proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if "broken_plugin" in ln]
+    assert len(lines) == 1 and "ImportError: this plugin is broken on purpose" in lines[0]
+    assert "toy-walk" in proc.stdout
+
+
+def test_env_var_registers_plugins() -> None:
+    proc = run_cli("list", "trackers", env={"STT_BENCH_PLUGINS": str(TOY_PLUGIN)})
+    assert proc.returncode == 0, proc.stderr
+    assert "toy-sleep" in proc.stdout
+
+
+def test_unknown_tracker_is_a_clear_usage_error(toy_root: Path) -> None:
+    proc = run_cli("run", "--trackers", "nope", "--dataset", "toy", "--root", str(toy_root),
+                   "--plugin", str(TOY_PLUGIN))
+    assert proc.returncode == 2
+    assert "unknown tracker 'nope'" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_params_are_parsed_by_type_and_wrong_ones_are_clear(toy_registry: Registry) -> None:
+    spec = toy_registry.tracker_spec("toy-sleep")
+    assert build_params(spec, {"delay": "0.5", "scale": "3"}) == spec.params(0.5, 3)
+    with pytest.raises(ParameterError, match=r"no parameter 'nope'.*delay, scale"):
+        build_params(spec, {"nope": "1"})
+    with pytest.raises(ParameterError, match=r"toy-sleep\.scale: expected an integer, got 'x'"):
+        build_params(spec, {"scale": "x"})
+    assert describe_params(spec.params) == [("delay", "float", 0.01), ("scale", "int", 1)]
+
+
+@pytest.fixture(scope="module")
+def example_installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The example third-party package, pip-installed into its own folder."""
+    target = tmp_path_factory.mktemp("site")
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
+                    "--no-build-isolation", "--target", str(target), str(EXAMPLE)],
+                   check=True, capture_output=True, timeout=300)
+    return target
+
+
+def test_example_package_registers_by_entry_point(example_installed: Path,
+                                                  toy_root: Path, tmp_path: Path) -> None:
+    env = {"PYTHONPATH": str(example_installed)}
+    listed = run_cli("list", "trackers", env=env)
+    assert listed.returncode == 0, listed.stderr
+    assert any(ln.startswith("ncc ") for ln in listed.stdout.splitlines())
+    proc = run_cli("run", "--trackers", "ncc", "--dataset", "toy", "--root", str(toy_root),
+                   "--results", str(tmp_path), "--plugin", str(TOY_PLUGIN), "--quiet", env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "toy" / "ncc" / "toy00.txt").is_file()
+
+
+def test_example_module_registers_by_plugin_option(toy_root: Path, tmp_path: Path) -> None:
+    module = EXAMPLE / "stt_ncc" / "plugin.py"
+    proc = run_cli("run", "--trackers", "ncc", "--set", "ncc.search=3", "--dataset", "toy",
+                   "--root", str(toy_root), "--results", str(tmp_path), "--quiet",
+                   "--plugin", str(module), "--plugin", str(TOY_PLUGIN))
+    assert proc.returncode == 0, proc.stderr
+    import json
+
+    manifest = json.loads((tmp_path / "toy" / "ncc" / "run.json").read_text())
+    assert manifest["params"] == {"search": 3.0, "learning_rate": 0.1}

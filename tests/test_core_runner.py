@@ -1,0 +1,151 @@
+"""The timed runner: timing, results, resume after kill -9, failures, --jobs, manifests."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stt_bench.registry import Registry
+from stt_bench.results import ResultStore, fps_summary, read_boxes, read_times
+from stt_bench.runner import RunError, job_seed, run_benchmark
+from tests.conftest import REPO, TOY_PLUGIN, run_cli
+
+
+def _run(reg: Registry, root: Path, results: Path, trackers: list[str], name: str = "toy",
+         **kwargs) -> object:
+    dataset = reg.load_dataset(name, root)
+    return run_benchmark(reg, dataset, trackers, results, progress=False,
+                         plugins=[str(TOY_PLUGIN)], **kwargs)
+
+
+def _box_files(results: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(results)): p.read_bytes()
+            for p in sorted(results.rglob("*.txt")) if not p.name.endswith("_time.txt")}
+
+
+def test_results_layout_and_format(toy_registry: Registry, toy_root: Path,
+                                   tmp_path: Path) -> None:
+    summary = _run(toy_registry, toy_root, tmp_path, ["toy-static"])
+    assert not summary.failed
+    store = ResultStore(tmp_path)
+    boxes = read_boxes(store.boxes_path("toy", "toy-static", "toy00"))
+    gt = toy_registry.load_dataset("toy", toy_root)["toy00"].ground_truth
+    assert boxes.shape == (12, 4)
+    np.testing.assert_allclose(boxes, np.repeat(gt[:1], 12, axis=0))
+    first = store.boxes_path("toy", "toy-static", "toy00").read_text().splitlines()[0]
+    assert first == ",".join(f"{v:.4f}" for v in gt[0])  # line 1 = init box, 4 decimals
+    assert read_times(store.times_path("toy", "toy-static", "toy00")).shape == (12,)
+    assert not list(tmp_path.rglob("*.tmp"))
+
+
+@pytest.mark.parametrize("dataset", ["toy", "toy-hd"])
+def test_timing_excludes_decoding(toy_registry: Registry, tmp_path_factory: pytest.TempPathFactory,
+                                  dataset: str) -> None:
+    """A tracker that sleeps 10 ms measures ~100 FPS on small and 1920x1080 frames alike."""
+    root = tmp_path_factory.mktemp(dataset)
+    results = tmp_path_factory.mktemp("res")
+    _run(toy_registry, root, results, ["toy-sleep"], name=dataset)
+    store = ResultStore(results)
+    seq = toy_registry.load_dataset(dataset, root).sequences[0]
+    if dataset == "toy-hd":
+        assert seq.frame(0).shape == (1080, 1920, 3)
+    fps = fps_summary(read_times(store.times_path(dataset, "toy-sleep", seq.name)))["fps"]
+    assert 80 < fps <= 101, fps
+
+
+def test_raising_tracker_is_recorded_and_the_run_goes_on(toy_root: Path, tmp_path: Path) -> None:
+    proc = run_cli("run", "--trackers", "toy-raise,toy-static", "--dataset", "toy", "--root",
+                   str(toy_root), "--results", str(tmp_path), "--plugin", str(TOY_PLUGIN),
+                   "--quiet")
+    assert proc.returncode == 1
+    error = tmp_path / "toy" / "toy-raise" / "toy01.error.txt"
+    assert "deliberate failure on frame 5" in error.read_text()
+    assert "Traceback" in error.read_text()
+    assert not (tmp_path / "toy" / "toy-raise" / "toy01.txt").exists()
+    for seq in ("toy00", "toy02"):  # the other jobs still ran
+        assert (tmp_path / "toy" / "toy-raise" / f"{seq}.txt").is_file()
+        assert (tmp_path / "toy" / "toy-static" / f"{seq}.txt").is_file()
+    assert "toy-raise failed on toy01" in proc.stderr
+    # NaN boxes are stored as returned and counted.
+    assert "nan" in (tmp_path / "toy" / "toy-raise" / "toy00.txt").read_text().splitlines()[2]
+    manifest = json.loads((tmp_path / "toy" / "toy-raise" / "run.json").read_text())
+    assert manifest["invalid_boxes"] == 2
+    assert "toy01" in manifest["failed"]
+
+
+def test_rerun_skips_complete_and_force_reruns(toy_registry: Registry, toy_root: Path,
+                                               tmp_path: Path) -> None:
+    first = _run(toy_registry, toy_root, tmp_path, ["toy-walk"])
+    assert len(first.outcomes) == 3
+    again = _run(toy_registry, toy_root, tmp_path, ["toy-walk"])
+    assert again.outcomes == [] and len(again.skipped) == 3
+    forced = _run(toy_registry, toy_root, tmp_path, ["toy-walk"], force=True)
+    assert len(forced.outcomes) == 3
+    manifest = json.loads((tmp_path / "toy" / "toy-walk" / "run.json").read_text())
+    assert len(manifest["runs"]) == 3
+
+
+def test_other_parameters_into_the_same_folder_are_refused(toy_registry: Registry,
+                                                           toy_root: Path, tmp_path: Path) -> None:
+    _run(toy_registry, toy_root, tmp_path, ["toy-walk"])
+    with pytest.raises(RunError, match="other parameters \\(step\\)"):
+        _run(toy_registry, toy_root, tmp_path, ["toy-walk"], overrides={"toy-walk": {"step": "3"}})
+
+
+def test_manifest_records_the_run(toy_registry: Registry, toy_root: Path, tmp_path: Path) -> None:
+    _run(toy_registry, toy_root, tmp_path, ["toy-sleep"], seed=7,
+         overrides={"toy-sleep": {"delay": "0.001"}})
+    m = json.loads((tmp_path / "toy" / "toy-sleep" / "run.json").read_text())
+    assert m["params"] == {"delay": 0.001, "scale": 1}
+    assert m["seed"] == 7 and m["status"] == "finished"
+    assert m["environment"]["python"] and m["environment"]["numpy"] and m["environment"]["cpu"]
+    assert m["environment"]["opencv"] and "opencv" in m["environment"]["threads"]
+    assert m["started"] <= m["ended"]
+    assert m["tracker_source"] == str(TOY_PLUGIN)
+
+
+def test_seeds_depend_on_names_only() -> None:
+    assert job_seed(0, "a", "b") == job_seed(0, "a", "b")
+    assert job_seed(0, "a", "b") != job_seed(1, "a", "b")
+
+
+def test_jobs_2_equals_jobs_1(toy_registry: Registry, toy_root: Path, tmp_path: Path) -> None:
+    _run(toy_registry, toy_root, tmp_path / "one", ["toy-walk", "toy-static"], jobs=1)
+    _run(toy_registry, toy_root, tmp_path / "two", ["toy-walk", "toy-static"], jobs=2)
+    one, two = _box_files(tmp_path / "one"), _box_files(tmp_path / "two")
+    assert one == two and len(one) == 6
+    m = json.loads((tmp_path / "two" / "toy" / "toy-walk" / "run.json").read_text())
+    assert m["jobs"] == 2 and m["threads_per_job"] == max(1, (os.cpu_count() or 1) // 2)
+
+
+def test_kill_9_then_rerun_gives_the_same_files(toy_registry: Registry, toy_root: Path,
+                                                tmp_path: Path) -> None:
+    toy_registry.load_dataset("toy", toy_root)  # generate the frames before timing anything
+    args = ["run", "--trackers", "toy-walk", "--set", "toy-walk.delay=0.03", "--dataset", "toy",
+            "--root", str(toy_root), "--plugin", str(TOY_PLUGIN), "--quiet"]
+    clean = run_cli(*args, "--results", str(tmp_path / "clean"))
+    assert clean.returncode == 0, clean.stderr
+
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "stt_bench", *args, "--results", str(killed)],
+                            cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    first = killed / "toy" / "toy-walk" / "toy00.txt"
+    deadline = time.monotonic() + 60
+    while not first.exists() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(0.15)  # well inside the second sequence (12 frames x 30 ms)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert first.exists() and not (killed / "toy" / "toy-walk" / "toy02.txt").exists()
+    resumed = run_cli(*args, "--results", str(killed))
+    assert resumed.returncode == 0, resumed.stderr
+    assert _box_files(killed) == _box_files(tmp_path / "clean")
+    assert not list(killed.rglob("*.tmp"))
