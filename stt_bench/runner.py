@@ -199,6 +199,7 @@ class JobOutcome:
     frames: int = 0
     invalid_boxes: int = 0
     fps: float = float("nan")
+    speed: dict[str, float] = field(default_factory=dict)  # results.fps_summary
     error: str = ""
 
 
@@ -220,8 +221,9 @@ def _execute_job(registry: Registry, job: JobSpec,
     store.write_sequence(job.dataset, job.tracker, job.sequence.name, out.boxes, out.times)
     b = out.boxes
     invalid = int((~np.isfinite(b).all(axis=1) | (b[:, 2] <= 0) | (b[:, 3] <= 0)).sum())
+    speed = fps_summary(out.times)
     return JobOutcome(job.tracker, job.sequence.name, "done", frames=len(b),
-                      invalid_boxes=invalid, fps=fps_summary(out.times)["fps"])
+                      invalid_boxes=invalid, fps=speed["fps"], speed=speed)
 
 
 # Worker-process state: one registry per worker, built once by the initializer.
@@ -257,15 +259,22 @@ class RunSummary:
     def table(self) -> str:
         """Plain per-tracker summary of this run (speed, failures, invalid boxes)."""
         rows = ["| tracker | sequences run | skipped (complete) | failed | invalid boxes | "
-                "mean FPS |", "|---|---:|---:|---:|---:|---:|"]
+                "FPS | init s | p50 ms | p95 ms | p99 ms |",
+                "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         names = sorted({o.tracker for o in self.outcomes} | {t for t, _ in self.skipped})
         for name in names:
             mine = [o for o in self.outcomes if o.tracker == name]
             done = [o for o in mine if o.status == "done"]
-            fps = np.nanmean([o.fps for o in done]) if done else float("nan")
+
+            def mean(key: str, done: list[JobOutcome] = done) -> float:
+                values = [o.speed[key] for o in done if np.isfinite(o.speed.get(key, np.nan))]
+                return float(np.mean(values)) if values else float("nan")
+
             rows.append(f"| {name} | {len(done)} | {sum(t == name for t, _ in self.skipped)} | "
                         f"{len(mine) - len(done)} | {sum(o.invalid_boxes for o in done)} | "
-                        f"{fps:.1f} |")
+                        f"{mean('fps'):.1f} | {mean('init_s'):.2f} | "
+                        f"{mean('latency_p50_ms'):.1f} | {mean('latency_p95_ms'):.1f} | "
+                        f"{mean('latency_p99_ms'):.1f} |")
         return "\n".join(rows)
 
 
