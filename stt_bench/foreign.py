@@ -1,0 +1,292 @@
+"""Finding and reading tracking results, ours and those written by other toolkits.
+
+Layouts recognised under a results folder ``R`` (a tracker is a folder of per-sequence files):
+
+- stt-bench (ours): ``R/<dataset>/<tracker>/<seq>.txt``, ``<seq>_time.txt``, ``<seq>.error.txt``;
+- pysot-toolkit: ``R/<DATASET>/<tracker>/<seq>.txt`` (comma separated, no times);
+- got10k-toolkit: ``R/[<DATASET>/]<tracker>/<seq>.txt`` with ``times/<seq>_time.txt``;
+- pytracking: ``R/<tracker>/<param>/<seq>.txt`` (tab separated integers) + ``<seq>_time.txt``;
+- OTB MATLAB toolkit: ``<seq>_<tracker>.mat`` files (``results{1}.res``, ``.fps``, ``.type``),
+  several trackers in one folder, read with ``scipy.io.loadmat`` (the ``mat`` extra).
+
+Sequence names are matched through :meth:`Dataset.resolve` (so got10k's ``Jogging.1`` or
+pytracking's ``Jogging_1`` find ``Jogging-1``), then case-insensitively (the MATLAB toolkit
+names OTB-2013 sequences in lower case: ``basketball_KCF.mat``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from stt_bench.datasets.base import Dataset
+from stt_bench.results import ResultFileError, fps_summary, read_boxes, read_times
+
+__all__ = [
+    "TrackerResults",
+    "find_results",
+    "read_mat_result",
+]
+
+MAX_DEPTH = 3  # R/<dataset>/<tracker>/<param> is as deep as any toolkit nests
+
+
+@dataclass
+class TrackerResults:
+    """One tracker's results for one dataset, as found on disk."""
+
+    name: str
+    layout: str  # "stt-bench", "got10k", "pysot", "pytracking", "otb-mat"
+    directory: Path
+    files: dict[str, Path] = field(default_factory=dict)  # canonical sequence -> result file
+    boxes: dict[str, np.ndarray] = field(default_factory=dict)
+    fps: dict[str, float] = field(default_factory=dict)
+    failed: dict[str, Path] = field(default_factory=dict)  # sequence -> its .error.txt
+    notes: list[str] = field(default_factory=list)  # warnings naming files
+
+
+def _loose(name: str) -> str:
+    return "".join(ch for ch in name.lower() if ch not in "-._ ")
+
+
+class _Names:
+    """Sequence-name resolution: exact / alias via the dataset, then case-insensitive."""
+
+    def __init__(self, dataset: Dataset) -> None:
+        self.dataset = dataset
+        self.lower: dict[str, str | None] = {}
+        for s in dataset:
+            for n in (s.name, *s.aliases):
+                key = n.lower()
+                prev = self.lower.get(key, s.name)
+                self.lower[key] = s.name if prev == s.name else None  # None: ambiguous
+        # last resort, separators ignored: the OTB toolkit's "Human4.2", "jogging-1"
+        self.loose: dict[str, str | None] = {}
+        for s in dataset:
+            for n in (s.name, *s.aliases):
+                key = _loose(n)
+                prev = self.loose.get(key, s.name)
+                self.loose[key] = s.name if prev == s.name else None
+
+    def __call__(self, name: str) -> str | None:
+        return (self.dataset.resolve(name) or self.lower.get(name.lower())
+                or self.loose.get(_loose(name)))
+
+
+def _stem(path: Path) -> str | None:
+    """The sequence part of a result file name, or None for files that hold no boxes."""
+    name = path.name
+    if not name.endswith(".txt") or name.endswith("_time.txt") or name.endswith(".error.txt"):
+        return None
+    return name[: -len(".txt")]
+
+
+def _candidate_dirs(root: Path) -> list[Path]:
+    """Folders under ``root`` (root included) up to MAX_DEPTH, breadth first, sorted."""
+    out: list[Path] = []
+    level = [root]
+    for _ in range(MAX_DEPTH + 1):
+        out.extend(level)
+        nxt: list[Path] = []
+        for d in level:
+            try:
+                nxt.extend(sorted(p for p in d.iterdir()
+                                  if p.is_dir() and not p.name.startswith(".")
+                                  and p.name != "times"))
+            except OSError:
+                continue
+        level = nxt
+    return out
+
+
+def _split_mat_name(stem: str, names: _Names) -> tuple[str, str] | None:
+    """``Human4_2_siamfc3s`` -> ("Human4-2", "siamfc3s"): the longest prefix that is a sequence."""
+    cuts = [i for i, ch in enumerate(stem) if ch == "_"]
+    for i in reversed(cuts):
+        seq = names(stem[:i])
+        if seq is not None and stem[i + 1:]:
+            return seq, stem[i + 1:]
+    return None
+
+
+def read_mat_result(path: Path) -> tuple[np.ndarray, float, int | None]:
+    """Boxes, FPS and start frame from an OTB MATLAB result file (OPE: ``results{1}``).
+
+    Accepts the toolkit's ``results`` cell of structs (type ``rect``) and plain ``result`` /
+    ``res`` N x 4 matrices. Needs scipy (``pip install stt-bench[mat]``).
+    """
+    try:
+        import scipy.io
+    except ImportError:
+        raise ResultFileError(f"{path}: reading OTB .mat results needs scipy "
+                              "(pip install 'stt-bench[mat]')") from None
+    try:
+        mat = scipy.io.loadmat(str(path), squeeze_me=True, struct_as_record=False)
+    except Exception as exc:  # scipy raises several types for corrupt files
+        raise ResultFileError(f"{path}: not a readable MATLAB file ({exc})") from None
+    fps, start = math.nan, None
+    if "results" in mat:
+        res = mat["results"]
+        if isinstance(res, np.ndarray) and res.dtype == object:
+            if res.size == 0:
+                raise ResultFileError(f"{path}: 'results' is an empty cell")
+            res = res.flat[0]  # OPE: the first (only) run
+        kind = str(getattr(res, "type", "rect"))
+        if kind != "rect":
+            raise ResultFileError(f"{path}: result type {kind!r} is not supported (only "
+                                  "'rect'); convert the boxes to [x y w h] first")
+        boxes = np.asarray(getattr(res, "res", np.empty((0, 4))), dtype=np.float64)
+        fps = float(np.asarray(getattr(res, "fps", math.nan), dtype=np.float64).ravel()[0]) \
+            if np.size(getattr(res, "fps", math.nan)) else math.nan
+        if hasattr(res, "startFrame"):
+            start = int(np.asarray(res.startFrame).ravel()[0])
+    else:
+        keys = [k for k in ("result", "res", "results_rect") if k in mat]
+        if not keys:
+            have = ", ".join(k for k in mat if not k.startswith("__")) or "nothing"
+            raise ResultFileError(f"{path}: expected a 'results' cell or a 'result' matrix, "
+                                  f"found {have}")
+        boxes = np.asarray(mat[keys[0]], dtype=np.float64)
+    if boxes.ndim != 2 or boxes.shape[1] != 4:
+        raise ResultFileError(f"{path}: expected N x 4 boxes [x y w h], got shape "
+                              f"{boxes.shape}")
+    return boxes, fps, start
+
+
+def _tracker_from_dir(directory: Path, name: str, layout: str, names: _Names,
+                      dataset: Dataset) -> TrackerResults | None:
+    tr = TrackerResults(name=name, layout=layout, directory=directory)
+    try:
+        entries = sorted(directory.iterdir())
+    except OSError:
+        return None
+    for path in entries:
+        if path.name.endswith(".error.txt"):
+            seq = names(path.name[: -len(".error.txt")])
+            if seq is not None:
+                tr.failed[seq] = path
+            continue
+        stem = _stem(path)
+        if stem is None:
+            continue
+        seq = names(stem)
+        if seq is None or seq in tr.files:
+            continue
+        tr.files[seq] = path
+    for seq in list(tr.failed):
+        if seq in tr.files:  # a later successful run wins
+            del tr.failed[seq]
+    if not tr.files and not tr.failed:
+        return None
+    times_dir = directory / "times"
+    if layout == "auto":
+        if times_dir.is_dir():
+            tr.layout = "got10k"
+        elif any((directory / f"{p.name[:-4]}_time.txt").is_file() for p in tr.files.values()):
+            sample = next(iter(tr.files.values()))
+            first = sample.read_text(encoding="utf-8", errors="replace").split("\n", 1)[0]
+            tr.layout = "pytracking" if "\t" in first else "stt-bench"
+        else:
+            tr.layout = "pysot"
+    for seq, path in tr.files.items():
+        stem = path.name[: -len(".txt")]
+        for tpath in (directory / f"{stem}_time.txt", times_dir / f"{stem}_time.txt"):
+            if tpath.is_file():
+                tr.fps[seq] = fps_summary(read_times(tpath))["fps"]
+                break
+    return tr
+
+
+def _trackers_from_mat_dir(directory: Path, names: _Names) -> dict[str, TrackerResults]:
+    out: dict[str, TrackerResults] = {}
+    for path in sorted(directory.glob("*.mat")):
+        stem = path.stem
+        seq = names(stem)
+        if seq is not None:
+            tname = directory.name  # one tracker per folder: <seq>.mat
+        else:
+            split = _split_mat_name(stem, names)
+            if split is None:
+                continue
+            seq, tname = split
+        tr = out.setdefault(tname, TrackerResults(name=tname, layout="otb-mat",
+                                                  directory=directory))
+        if seq not in tr.files:
+            tr.files[seq] = path
+    return out
+
+
+def find_results(dataset: Dataset, results_dir: Path, trackers: list[str] | None = None,
+                 load: bool = True) -> dict[str, TrackerResults]:
+    """Every tracker with results for ``dataset`` under ``results_dir``.
+
+    Our layout ``<results>/<dataset>/<tracker>`` is searched first; a tracker name found
+    again in another layout deeper down is skipped (the first wins). ``trackers`` restricts
+    (and orders) the names; an unknown one raises ValueError listing those found. With
+    ``load`` the boxes (and FPS) are read; result files are not checked against the ground
+    truth here (see :func:`stt_bench.report.run_report`).
+    """
+    root = Path(results_dir)
+    if not root.is_dir():
+        raise ResultFileError(f"{root}: results folder not found")
+    names = _Names(dataset)
+    found: dict[str, TrackerResults] = {}
+    ours = root / dataset.name
+    if ours.is_dir():
+        for d in sorted(p for p in ours.iterdir() if p.is_dir() and not p.name.startswith(".")):
+            tr = _tracker_from_dir(d, d.name, "stt-bench", names, dataset)
+            if tr is not None:
+                found[d.name] = tr
+    for d in _candidate_dirs(root):
+        if d.parent == ours or d == ours:
+            continue
+        for tname, tr in _trackers_from_mat_dir(d, names).items():
+            found.setdefault(tname, tr)
+        if d == root:
+            continue
+        tr = _tracker_from_dir(d, d.name, "auto", names, dataset)
+        if tr is None:
+            continue
+        parts = d.relative_to(root).parts
+        if tr.layout == "pytracking" and len(parts) >= 2:
+            tr.name = f"{parts[-2]}_{parts[-1]}"  # pytracking nests <tracker>/<parameter>
+        if tr.name not in found:
+            found[tr.name] = tr
+    if trackers:
+        unknown = [t for t in trackers if t not in found]
+        if unknown:
+            have = ", ".join(sorted(found)) or "none"
+            raise ValueError(f"{root}: no results for tracker(s) {', '.join(unknown)} on "
+                             f"dataset {dataset.name!r} (found: {have})")
+        found = {t: found[t] for t in trackers}
+    if load:
+        for tr in found.values():
+            _load(tr, dataset)
+    return found
+
+
+def _load(tr: TrackerResults, dataset: Dataset) -> None:
+    for seq, path in tr.files.items():
+        sequence = dataset[seq]
+        first = 1  # the image number of a foreign result's row 1, when the file says so
+        if path.suffix == ".mat":
+            boxes, fps, start = read_mat_result(path)
+            if math.isfinite(fps) and fps > 0:
+                tr.fps[seq] = fps
+            first = start if start is not None else 1
+        else:
+            boxes = read_boxes(path)
+        extra = len(boxes) - len(sequence)
+        if tr.layout != "stt-bench" and extra > 0 and extra == sequence.start_frame - first:
+            # A foreign run that began before the evaluated range (MDNet's Tiger1 from image
+            # 1, OPE from 6): keep the rows of the evaluated frames. Only when the count fits
+            # exactly; the toolkits' startFrame fields are otherwise unreliable (BlurCar1's
+            # published results say 1 and hold the 742 rows of frames 247-988).
+            boxes = boxes[extra:]
+            tr.notes.append(f"{path}: {len(boxes) + extra} rows start at image {first}; the "
+                            f"sequence is evaluated from image {sequence.start_frame}, so its "
+                            f"first {extra} row(s) were dropped")
+        tr.boxes[seq] = boxes
