@@ -209,6 +209,8 @@ root = "{tmp_path / 'missing'}"
     assert otb["root"] == str(tmp_path / "otbroot") and otb["root_from"].startswith("config")
     assert otb["layout"] == "otb" and otb["source"] == "stt_bench.datasets.builtin"
     assert len(otb["notes"]) == 1 and "using the first 2" in otb["notes"][0]
+    assert otb["status"] == "2 sequences, 5 frames"
+    assert rows["gone"]["status"].startswith("unavailable: ")
     assert not rows["gone"]["available"] and "does not exist" in rows["gone"]["reason"]
     assert not rows["stt"]["available"] and "--root" in rows["stt"]["reason"]
     assert rows["stt"]["precision_threshold"] == 50.0
@@ -234,3 +236,4 @@ def stt_bench_datasets():
     reg = Registry([str(plugin)], entry_point_plugins=False, env=False)
     (row,) = describe_datasets(reg)
     assert row["name"] == "gen" and row["available"] and row["sequences"] is None
+    assert row["status"].startswith("built in")

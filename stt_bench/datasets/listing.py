@@ -22,21 +22,33 @@ def _uses_config(spec: DatasetSpec) -> bool:
 def describe_dataset(spec: DatasetSpec, root: str | Path | None = None,
                      config: Mapping[str, Any] | None = None,
                      config_problem: str = "") -> dict[str, Any]:
-    """One row: name, layout, root, root_from, sequences, available, reason, source, ...
+    """One row: name, layout, root, root_from, sequences, frames, available, reason, status,
+    source, description, precision_threshold, notes (warnings the load gave, one line each).
+
+    ``status`` is the one-line summary to print: "12 sequences, 9044 frames",
+    "unavailable: <reason>" or, for a generated dataset, "built in (...)".
 
     A dataset that needs a root is loaded (ground truth parsed, frames listed, one header read
     per sequence: no frame is decoded) to count its sequences; one that does not (a generated
     dataset) is not loaded here, since that could mean generating it: ``sequences`` is None.
     """
+    row = _describe(spec, root, config, config_problem)
+    if not row["available"]:
+        row["status"] = f"unavailable: {row['reason']}"
+    return row
+
+
+def _describe(spec: DatasetSpec, root: str | Path | None, config: Mapping[str, Any] | None,
+              config_problem: str) -> dict[str, Any]:
     row: dict[str, Any] = {
         "name": spec.name, "layout": spec.layout, "root": None, "root_from": "",
         "sequences": None, "frames": None, "available": False, "reason": "",
         "source": spec.source, "description": spec.description,
-        "precision_threshold": spec.precision_threshold, "notes": [],
+        "precision_threshold": spec.precision_threshold, "notes": [], "status": "",
     }
     if not spec.needs_root:
         row.update(available=True, reason="", root_from="built in",
-                   notes=["generated or bundled; loaded on first use (not counted here)"])
+                   status="built in (generated on first use; not counted here)")
         if spec.default_root is not None:
             row["root"] = str(spec.default_root)
         return row
@@ -64,9 +76,10 @@ def describe_dataset(spec: DatasetSpec, root: str | Path | None = None,
         except (DatasetError, OSError) as exc:
             row["reason"] = str(exc)
             return row
-    row.update(available=True, sequences=len(dataset),
-               frames=int(sum(len(s) for s in dataset)),
-               notes=[str(w.message) for w in caught])
+    frames = int(sum(len(s) for s in dataset))  # rows = frames evaluated
+    row.update(available=True, sequences=len(dataset), frames=frames,
+               notes=[str(w.message) for w in caught],
+               status=f"{len(dataset)} sequences, {frames} frames")
     return row
 
 

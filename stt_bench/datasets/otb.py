@@ -56,10 +56,11 @@ FRAME_DIRS = ("img", "color", "imgs", "images")
 ROOT_ATTRIBUTE_TABLES = ("attributes.csv", "attributes.txt")
 FRAME_ATTRIBUTES_FILE = "frame_attributes.csv"
 
-_SPLIT = re.compile(r"[,\s]+")
+_SPLIT = re.compile(r"\s*,\s*|\s+")  # one comma (with any spaces) or a run of spaces
 _LAST_NUMBER = re.compile(r"(\d+)(?!.*\d)")
 _SPLIT_FOLDERS = {"train": "train", "training": "train", "test": "test", "testing": "test",
                   "val": "val", "validation": "val"}
+_TABLE_SOURCE = "the OTB-100 table"
 _BOX_HINT = "expected 4 numbers x, y, w, h separated by commas, tabs or spaces"
 
 
@@ -407,8 +408,11 @@ def _select_range(frame_dir: Path, frames: list[tuple[int | None, Path]], lo: in
         nums = [num for num, _ in frames if num is not None]
         have = f"numbered {min(nums)}-{max(nums)}" if nums else "without frame numbers"
         span = f"{lo}-{hi}" if hi is not None else f"from {lo}"
+        plural = "s are" if len(frames) != 1 else " is"
+        hint = ("; a folder that is not OTB-100's needs otb100_table = false in its "
+                "datasets.toml entry" if source == _TABLE_SOURCE else "")
         raise DatasetError(f"{frame_dir}: no image numbered {span} ({source} says ground-truth "
-                           f"row 1 is image {lo}); its {len(frames)} images are {have}")
+                           f"row 1 is image {lo}); its {len(frames)} image{plural} {have}{hint}")
     return sel
 
 
@@ -456,7 +460,7 @@ def _make_sequence(folder: Path, gt: Path, suffix: str, entry: Otb100Entry | Non
     source = ""
     if entry is not None:
         name, aliases = entry.name, entry.aliases
-        start_frame, source = entry.start, "the OTB-100 table"
+        start_frame, source = entry.start, _TABLE_SOURCE
         selected = _select_range(frame_dir, frames, entry.start, entry.end, source) \
             if frames else []
     else:
