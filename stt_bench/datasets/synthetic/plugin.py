@@ -32,9 +32,3 @@ def stt_bench_datasets() -> list[DatasetSpec]:
                         "22,591 frames at 1920x1080, generated on first use",
             layout="stt", precision_threshold=50.0, needs_root=False),
     ]
-    specs.append(DatasetSpec(
-        name="stt-stills", load=_load_stills,
-        description="real-photo training sequences (scikit-image's sample images moved, "
-                    "scaled and rotated over each other, blended); needs the `train` extra",
-        layout="otb", precision_threshold=20.0, needs_root=False))
-    return specs
