@@ -1,0 +1,97 @@
+"""index.html: the table, the notes and every plot of a report, in one self-contained page."""
+
+from __future__ import annotations
+
+import html
+from pathlib import Path
+
+from stt_bench.evaluation import EvaluationResult
+from stt_bench.report.tables import (
+    INCOMPLETE_MARK,
+    _display,
+    _headers,
+    caption,
+    footnotes,
+    table_rows,
+)
+from stt_bench.results import atomic_write_text
+
+__all__ = ["write_index"]
+
+_CSS = """
+body { font-family: -apple-system, 'Segoe UI', Roboto, 'DejaVu Sans', sans-serif; margin: 2em auto;
+       max-width: 1200px; color: #222; line-height: 1.45; padding: 0 1em; }
+h1 { font-size: 1.5em; margin-bottom: 0.2em; } h2 { font-size: 1.15em; margin-top: 2em; }
+.meta { color: #555; margin-top: 0; }
+table { border-collapse: collapse; font-size: 0.92em; margin: 1em 0; }
+th, td { padding: 0.35em 0.7em; border-bottom: 1px solid #ddd; }
+th { background: #f3f3f3; text-align: right; } th:first-child, td:first-child { text-align: left; }
+td { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
+tr.incomplete td:first-child { color: #a33; }
+.notes { font-size: 0.9em; color: #444; } .notes li { margin: 0.2em 0; }
+figure { margin: 1em 0; display: inline-block; vertical-align: top; }
+figure img { max-width: 100%; border: 1px solid #eee; }
+figcaption { font-size: 0.85em; color: #555; }
+details { margin: 1em 0; } summary { cursor: pointer; }
+"""
+
+_FIGURE_TITLES = {
+    "success": "Success plot (overall)",
+    "precision": "Precision plot (overall)",
+    "attributes_success": "Success per attribute",
+    "attributes_precision": "Precision per attribute",
+    "qualitative": "Qualitative results (sample frames)",
+}
+
+
+def _figure_title(stem: str) -> str:
+    if stem.startswith("subset_"):
+        return f"Subset {stem[len('subset_'):]}: success and precision"
+    return _FIGURE_TITLES.get(stem, stem)
+
+
+def write_index(result: EvaluationResult, out: Path, figures: list[Path]) -> Path:
+    """Write ``out/index.html`` linking the tables and showing every PNG in ``figures``."""
+    e = html.escape
+    rows = table_rows(result)
+    head = "".join(f"<th>{e(h)}</th>" for h in _headers(result))
+    body = []
+    for row in rows:
+        cls = ' class="incomplete"' if row["incomplete"] else ""
+        cells = "".join(f"<td>{e(c)}</td>" for c in _display(result, row))
+        body.append(f"<tr{cls}>{cells}</tr>")
+    notes = "".join(f"<li>{e(n)}</li>" for n in footnotes(result))
+    warn = "".join(f"<li>{e(w)}</li>" for w in result.warnings)
+    pngs = [p for p in figures if p.suffix == ".png"]
+    figs = []
+    for p in pngs:
+        pdf = p.with_suffix(".pdf")
+        link = f' (<a href="{e(pdf.name)}">PDF</a>)' if pdf in figures else ""
+        figs.append(f'<figure><img src="{e(p.name)}" alt="{e(_figure_title(p.stem))}">'
+                    f"<figcaption>{e(_figure_title(p.stem))}{link}</figcaption></figure>")
+    downloads = " · ".join(f'<a href="table.{x}">table.{x}</a>' for x in ("md", "csv", "tex",
+                                                                          "json"))
+    details = (f'<details><summary>{len(result.warnings)} warning(s)</summary>'
+               f'<ul class="notes">{warn}</ul></details>') if warn else ""
+    page = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<title>stt-bench report: {e(result.dataset)}</title>
+<style>{_CSS}</style></head>
+<body>
+<h1>stt-bench report: {e(result.dataset)}</h1>
+<p class="meta">{e(caption(result).replace('`', ''))}. Preset: {e(result.preset_description)}.
+Success AUC = mean of the success curve over {len(result.success_thresholds)} overlap
+thresholds; precision = fraction of frames with centre error &le;
+{result.precision_threshold:g} px. {INCOMPLETE_MARK} = scored over fewer sequences than the
+dataset has.</p>
+<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>
+<ul class="notes">{notes}</ul>
+<p>Tables: {downloads}</p>
+{details}
+<h2>Plots</h2>
+{''.join(figs) if figs else '<p>No plots (run without --no-plots).</p>'}
+</body></html>
+"""
+    path = Path(out) / "index.html"
+    atomic_write_text(path, page)
+    return path

@@ -1,0 +1,211 @@
+"""OTB-style success and precision plots with matplotlib (Agg, no LaTeX, any number of trackers).
+
+Legends are sorted by the plotted score and show it in brackets (``MDNet [0.678]``), as the OTB
+toolkit does. Each tracker keeps one colour and line style in every figure of a report
+(:func:`tracker_styles`), also used by the qualitative strip.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only; never needs a display
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from stt_bench.evaluation import EvaluationResult, Scores  # noqa: E402
+
+__all__ = [
+    "attribute_grid",
+    "precision_plot",
+    "success_plot",
+    "tracker_styles",
+    "write_plots",
+]
+
+_RC = {"text.usetex": False, "font.family": "DejaVu Sans", "font.size": 9,
+       "axes.titlesize": 10, "legend.fontsize": 7.5, "pdf.fonttype": 42}
+_LINESTYLES = ("-", "--", "-.", ":")
+
+
+def tracker_styles(names: list[str]) -> dict[str, dict[str, Any]]:
+    """A distinct colour (and, past 10 trackers, line style) per tracker, in ``names`` order."""
+    n = len(names)
+    if n <= 10 * len(_LINESTYLES):
+        # tab10 colours, then the same colours dashed, dash-dotted, dotted: no two trackers
+        # look alike and neighbours in the ranking never share a hue
+        cmap = plt.get_cmap("tab10")
+        styles = [(cmap(i % 10), _LINESTYLES[i // 10]) for i in range(n)]
+    else:
+        cmap = plt.get_cmap("turbo")
+        styles = [(cmap(x), _LINESTYLES[i % 4])
+                  for i, x in enumerate(np.linspace(0.05, 0.95, n))]
+    return {name: {"color": styles[i][0], "linestyle": styles[i][1],
+                   "linewidth": 1.8 if i < 3 else 1.3}
+            for i, name in enumerate(names)}
+
+
+def _scores(result: EvaluationResult, group: tuple[str, str] | None
+            ) -> dict[str, Scores]:
+    out = {}
+    for name, t in result.trackers.items():
+        s = t.overall if group is None else getattr(t, group[0]).get(group[1])
+        if s is not None and s.n_sequences > 0:
+            out[name] = s
+    return out
+
+
+def _title(kind: str, result: EvaluationResult, group: tuple[str, str] | None) -> str:
+    base = f"{kind} plots of OPE"
+    if group is None:
+        return base
+    which, key = group
+    if which == "attributes":
+        label = result.attribute_names.get(key, key)
+        size = result.attribute_sizes.get(key, 0)
+    else:
+        label = key
+        size = result.subset_sizes.get(key, 0)
+    return f"{base} - {label} ({size})"
+
+
+def _legend(ax: plt.Axes, n: int) -> None:
+    if n <= 12:
+        ax.legend(loc="lower left" if ax.get_xlabel().startswith("Overlap") else "lower right",
+                  frameon=True, framealpha=0.85, handlelength=2.2)
+    else:  # many trackers: outside, in as many columns as needed
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False,
+                  ncol=int(math.ceil(n / 30)), handlelength=2.2)
+
+
+def success_plot(result: EvaluationResult, ax: plt.Axes | None = None,
+                 group: tuple[str, str] | None = None,
+                 styles: dict[str, dict[str, Any]] | None = None, legend: bool = True
+                 ) -> plt.Axes:
+    """Success rate vs overlap threshold; ``group`` = ("attributes", "IV") or ("subsets", k)."""
+    with plt.rc_context(_RC):
+        if ax is None:
+            _, ax = plt.subplots(figsize=(5.2, 4.2))
+        scores = _scores(result, group)
+        styles = styles or tracker_styles(result.ranking())
+        order = sorted(scores, key=lambda n: (-scores[n].success_auc, n))
+        x = result.success_thresholds
+        for name in order:
+            ax.plot(x, scores[name].success_curve, label=f"{name} [{scores[name].success_auc:.3f}]",
+                    **styles[name])
+        ax.set(xlim=(0, 1), ylim=(0, 1), xlabel="Overlap threshold", ylabel="Success rate",
+               title=_title("Success", result, group))
+        ax.grid(True, alpha=0.35)
+        if legend and order:
+            _legend(ax, len(order))
+    return ax
+
+
+def precision_plot(result: EvaluationResult, ax: plt.Axes | None = None,
+                   group: tuple[str, str] | None = None,
+                   styles: dict[str, dict[str, Any]] | None = None, legend: bool = True
+                   ) -> plt.Axes:
+    """Precision vs location error threshold (px); legend scores at the ranking threshold."""
+    with plt.rc_context(_RC):
+        if ax is None:
+            _, ax = plt.subplots(figsize=(5.2, 4.2))
+        scores = _scores(result, group)
+        styles = styles or tracker_styles(result.ranking())
+        order = sorted(scores, key=lambda n: (-scores[n].precision, n))
+        x = result.precision_thresholds
+        for name in order:
+            ax.plot(x, scores[name].precision_curve, label=f"{name} [{scores[name].precision:.3f}]",
+                    **styles[name])
+        thr = result.precision_threshold
+        ax.axvline(thr, color="0.5", linewidth=0.8, linestyle=":")
+        ax.set(xlim=(0, x[-1]), ylim=(0, 1), xlabel="Location error threshold (px)",
+               ylabel="Precision", title=_title("Precision", result, group))
+        ax.grid(True, alpha=0.35)
+        if legend and order:
+            _legend(ax, len(order))
+    return ax
+
+
+def _save(fig: plt.Figure, out: Path, stem: str) -> list[Path]:
+    paths = []
+    for ext in ("png", "pdf"):
+        path = out / f"{stem}.{ext}"
+        fig.savefig(path, dpi=150 if ext == "png" else None, bbox_inches="tight")
+        paths.append(path)
+    plt.close(fig)
+    return paths
+
+
+def attribute_grid(result: EvaluationResult, kind: str = "success",
+                   groups: list[tuple[str, str]] | None = None) -> plt.Figure | None:
+    """A grid of per-attribute (or per-subset) plots with one shared legend (paper Fig. 4)."""
+    if groups is None:
+        groups = [("attributes", a) for a in result.attribute_names
+                  if result.attribute_sizes.get(a, 0) > 0]
+    if not groups:
+        return None
+    plot = success_plot if kind == "success" else precision_plot
+    styles = tracker_styles(result.ranking())
+    cols = min(4, len(groups))
+    rows = int(math.ceil(len(groups) / cols))
+    with plt.rc_context(_RC):
+        fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.2 * rows), squeeze=False)
+        for ax, group in zip(axes.flat, groups, strict=False):
+            plot(result, ax=ax, group=group, styles=styles, legend=False)
+            # each panel ranks its own trackers: a compact in-panel legend with its scores
+            handles, labels = ax.get_legend_handles_labels()
+            if handles and len(handles) <= 12:
+                ax.legend(handles, labels, fontsize=6, loc="lower left" if kind == "success"
+                          else "lower right", framealpha=0.8, handlelength=1.6)
+            ax.title.set_fontsize(8.5)
+            ax.xaxis.label.set_fontsize(8)
+            ax.yaxis.label.set_fontsize(8)
+        for ax in list(axes.flat)[len(groups):]:
+            ax.axis("off")
+        if len(result.trackers) > 12:  # too many for in-panel legends: one shared legend
+            handles = [plt.Line2D([], [], **styles[n]) for n in result.ranking()]
+            fig.legend(handles, result.ranking(), loc="lower center",
+                       ncol=min(6, len(handles)), fontsize=7, frameon=False,
+                       bbox_to_anchor=(0.5, -0.02 - 0.02 * (len(handles) // 6)))
+        fig.suptitle(f"{result.dataset}: {kind} per attribute (preset {result.preset}"
+                     + (f", precision at {result.precision_threshold:g} px" if kind != "success"
+                        else "") + ")", fontsize=10)
+        fig.tight_layout()
+    return fig
+
+
+def write_plots(result: EvaluationResult, out: Path) -> list[Path]:
+    """All plots of a report as PNG and PDF; returns the paths (PNG first of each pair)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    styles = tracker_styles(result.ranking())
+    written: list[Path] = []
+    if not any(t.sequences for t in result.trackers.values()):
+        return written
+    for kind, plot in (("success", success_plot), ("precision", precision_plot)):
+        with plt.rc_context(_RC):
+            fig, ax = plt.subplots(figsize=(5.2, 4.2))
+            plot(result, ax=ax, styles=styles)
+            written += _save(fig, out, kind)
+    for kind in ("success", "precision"):
+        fig = attribute_grid(result, kind)
+        if fig is not None:
+            written += _save(fig, out, f"attributes_{kind}")
+    for subset, size in result.subset_sizes.items():
+        if size == 0:
+            continue
+        with plt.rc_context(_RC):
+            fig, axes = plt.subplots(1, 2, figsize=(10.4, 4.2))
+            success_plot(result, ax=axes[0], group=("subsets", subset), styles=styles)
+            precision_plot(result, ax=axes[1], group=("subsets", subset), styles=styles)
+            fig.tight_layout()
+            written += _save(fig, out, f"subset_{_safe(subset)}")
+    return written
+
+
+def _safe(name: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
