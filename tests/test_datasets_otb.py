@@ -10,10 +10,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from stt_bench.datasets.base import DatasetError
 from stt_bench.datasets.otb import (
     DatasetWarning,
+    _rows_of,
+    fast_number_matrix,
     image_size,
     list_frames,
     load_otb,
@@ -106,6 +110,10 @@ def test_nan_and_zero_rows_are_kept(tmp_path: Path) -> None:
     ("1,,2,3\n", 1, ["not a number", "nothing between two separators"]),
     ("1,2,inf,4\n", 1, ["not a finite number"]),
     ("x y w h\n1,2,3,4\n", 1, ["'x' is not a number"]),
+    ("1,2,3,4\n5,6,7,8,\n", 2, ["nothing between two separators"]),
+    (",1,2,3,4\n", 1, ["nothing between two separators"]),
+    ("1,2,3,4\n1 2 3\n1 2 3 4 5\n", 2, ["found 3 numbers"]),
+    ("1,2,3,4\n1,2,3,4\n1,2,3,4,5\n", 3, ["found 5 numbers"]),
 ])
 def test_ground_truth_errors_name_file_and_line(tmp_path: Path, text: str, line: int,
                                                 words: list[str]) -> None:
@@ -121,6 +129,29 @@ def test_ground_truth_errors_name_file_and_line(tmp_path: Path, text: str, line:
     # The same error comes out of the dataset loader.
     with pytest.raises(DatasetError, match=f"groundtruth_rect.txt:{line}:"):
         load_otb(tmp_path)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.lists(st.one_of(st.integers(-500, 5000).map(str),
+                                   st.floats(-1e4, 1e4, allow_nan=False).map(repr),
+                                   st.sampled_from(["nan", "NaN", "1e2", "-0.5"])),
+                         min_size=1, max_size=6), min_size=1, max_size=30),
+       st.lists(st.sampled_from([",", "\t", " ", ", ", " ,", "  ", "\t "]), min_size=1),
+       st.sampled_from(["\n", "\r\n"]), st.booleans())
+def test_fast_and_exact_parsers_agree(rows: list[list[str]], seps: list[str], eol: str,
+                                      final_newline: bool) -> None:
+    lines = [
+        "".join(tok + (seps[(i + j) % len(seps)] if j < len(row) - 1 else "")
+                for j, tok in enumerate(row))
+        for i, row in enumerate(rows)
+    ]
+    text = eol.join(lines) + (eol if final_newline else "")
+    exact = _rows_of(Path("g.txt"), text.splitlines(), "hint")
+    fast = fast_number_matrix(text.splitlines())
+    if fast is None:
+        assert len({len(r) for r in exact}) > 1  # declined only for ragged rows
+    else:
+        np.testing.assert_array_equal(fast, np.asarray(exact, dtype=np.float64))
 
 
 def test_ground_truth_not_utf8(tmp_path: Path) -> None:

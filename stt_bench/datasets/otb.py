@@ -12,6 +12,7 @@ and evaluated in the same convention, as the OTB toolkit does.
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
@@ -44,6 +45,8 @@ __all__ = [
     "parse_ground_truth",
     "read_attribute_table",
     "read_attributes_file",
+    "fast_number_matrix",
+    "read_number_matrix",
     "read_number_rows",
     "read_text",
 ]
@@ -86,16 +89,36 @@ def read_text(path: Path) -> str:
         raise DatasetError(f"{path}: not UTF-8 text (byte {exc.start})") from exc
 
 
-def read_number_rows(path: Path, hint: str = _BOX_HINT) -> list[list[float]]:
-    """The numbers on each line of ``path`` (split on commas, tabs or any whitespace).
-
-    CRLF line ends, a missing final newline and blank trailing lines are fine; a blank line
-    before the end, or a token that is not a number, raises :class:`DatasetError` naming the
-    file, the 1-based line and ``hint``. ``nan`` is accepted (an absent target); ``inf`` is not.
-    """
-    lines = read_text(path).splitlines()
+def _content_lines(path: Path) -> list[str]:
+    lines = read_text(path).splitlines()  # CRLF, CR and LF alike
     while lines and not lines[-1].strip():
         lines.pop()
+    return lines
+
+
+# Anything the fast parser could read differently from the exact one: a line that is blank or
+# starts with a comma, two commas in a row, a comma at the end of a line.
+_NOT_PLAIN = re.compile(r"(?:^|\n)[ \t]*(?:,|\n|$)|,[ \t]*(?:,|\n|$)")
+
+
+def fast_number_matrix(lines: list[str]) -> np.ndarray | None:
+    """All lines as one float64 matrix, parsed by numpy's C reader, when they are plainly
+    well-formed (same count of finite numbers or NaN on every line); else None, and the exact
+    line-by-line parser then says what is wrong."""
+    body = "\n".join(lines)
+    if not body or _NOT_PLAIN.search(body):
+        return None
+    try:
+        arr = np.loadtxt(io.StringIO(body.replace(",", " ")), dtype=np.float64, ndmin=2,
+                         comments=None)
+    except ValueError:
+        return None
+    if arr.shape[0] != len(lines) or np.isinf(arr).any():
+        return None
+    return arr
+
+
+def _rows_of(path: Path, lines: list[str], hint: str) -> list[list[float]]:
     rows: list[list[float]] = []
     for lineno, line in enumerate(lines, start=1):
         text = line.strip()
@@ -116,9 +139,29 @@ def read_number_rows(path: Path, hint: str = _BOX_HINT) -> list[list[float]]:
     return rows
 
 
+def read_number_rows(path: Path, hint: str = _BOX_HINT) -> list[list[float]]:
+    """The numbers on each line of ``path`` (split on a comma, tabs or any whitespace).
+
+    CRLF line ends, a missing final newline and blank trailing lines are fine; a blank line
+    before the end, or a token that is not a number, raises :class:`DatasetError` naming the
+    file, the 1-based line and ``hint``. ``nan`` is accepted (an absent target); ``inf`` is not.
+    """
+    return _rows_of(path, _content_lines(path), hint)
+
+
+def read_number_matrix(path: Path, hint: str = _BOX_HINT) -> np.ndarray | list[list[float]]:
+    """Like :func:`read_number_rows`, as one matrix when every line has as many numbers
+    (fast: numpy's C reader), else as the exact parser's list of rows."""
+    lines = _content_lines(path)
+    arr = fast_number_matrix(lines)
+    return arr if arr is not None else _rows_of(path, lines, hint)
+
+
 def parse_ground_truth(path: Path) -> np.ndarray:
     """OTB ground truth as an N x 4 float64 array ``[x, y, w, h]`` (NaN / zero rows kept)."""
-    rows = read_number_rows(path)
+    rows = read_number_matrix(path)
+    if isinstance(rows, np.ndarray) and rows.shape[1] == 4:
+        return rows
     for lineno, row in enumerate(rows, start=1):
         if len(row) != 4:
             raise DatasetError(f"{path}:{lineno}: found {len(row)} number"
@@ -255,23 +298,64 @@ def _read_cfg_json(path: Path) -> _Cfg:
 # --- frames ------------------------------------------------------------------------------
 
 
-def _frame_number(path: Path) -> int | None:
-    m = _LAST_NUMBER.search(path.stem)
+def _frame_number(name: str) -> int | None:
+    m = _LAST_NUMBER.search(name.rsplit(".", 1)[0])
     return int(m.group(1)) if m else None
 
 
-def _images_in(folder: Path) -> list[Path]:
+def _image_names(folder: Path) -> list[str]:
     try:
         with os.scandir(folder) as it:
-            return [Path(e.path) for e in it
+            return [e.name for e in it
                     if e.name.lower().endswith(IMAGE_EXTENSIONS) and not e.name.startswith(".")
                     and e.is_file()]
     except OSError:
         return []
 
 
-def list_frames(folder: Path, prefer: Iterable[str] = ()) -> tuple[Path, list[tuple[int | None,
-                                                                                   Path]]]:
+def _children(folder: Path, names: Iterable[str]) -> list[Path]:
+    # Path construction dominates loading a big dataset (59k frames for OTB-100): use
+    # pathlib's own child constructor where this Python has it (5x faster than `/`).
+    make = getattr(folder, "_make_child_relpath", None) or folder.joinpath
+    return [make(n) for n in names]
+
+
+def _frame_names(folder: Path, prefer: Iterable[str] = ()
+                 ) -> tuple[Path, list[tuple[int | None, str]]]:
+    """Like :func:`list_frames`, with file names instead of paths."""
+    for sub in (*prefer, *FRAME_DIRS, ""):
+        frame_dir = folder / sub if sub else folder
+        names = _image_names(frame_dir) if frame_dir.is_dir() else []
+        if names:
+            break
+    else:
+        return folder, []
+    kinds: dict[str, list[str]] = {}
+    for n in names:
+        ext = n.rsplit(".", 1)[1].lower()
+        kinds.setdefault("jpg" if ext == "jpeg" else ext, []).append(n)
+    if len(kinds) > 1:
+        ranked = sorted(kinds.items(), key=lambda kv: (-len(kv[1]), kv[0]))
+        others = ", ".join(f"{len(v)} .{k}" for k, v in ranked[1:])
+        top, top_files = ranked[0]
+        dataset_warning(f"{frame_dir}: holds {len(top_files)} .{top} and {others} images; "
+                        f"using the .{top} ones")
+        names = top_files
+    numbered = [(_frame_number(n), n) for n in names]
+    numbered.sort(key=lambda kn: (kn[0] is None, kn[0] or 0, kn[1]))
+    seen: dict[int, str] = {}
+    for num, n in numbered:
+        if num is None:
+            continue
+        if num in seen:
+            raise DatasetError(f"{frame_dir}: {seen[num]} and {n} are both frame {num}; "
+                               "expected one image per frame number")
+        seen[num] = n
+    return frame_dir, numbered
+
+
+def list_frames(folder: Path, prefer: Iterable[str] = ()
+                ) -> tuple[Path, list[tuple[int | None, Path]]]:
     """The frame folder of a sequence and its images as (number, path), numerically sorted.
 
     Frames live in the first of ``prefer``, img/, color/, imgs/, images/ that holds images, or
@@ -279,34 +363,9 @@ def list_frames(folder: Path, prefer: Iterable[str] = ()) -> tuple[Path, list[tu
     in a file name is its frame number. A folder mixing .jpg and .png keeps the more numerous
     kind (said once); two images with one number is an error.
     """
-    for sub in (*prefer, *FRAME_DIRS, ""):
-        frame_dir = folder / sub if sub else folder
-        images = _images_in(frame_dir) if frame_dir.is_dir() else []
-        if images:
-            break
-    else:
-        return folder, []
-    kinds: dict[str, list[Path]] = {}
-    for p in images:
-        kinds.setdefault(".jpg" if p.suffix.lower() == ".jpeg" else p.suffix.lower(), []).append(p)
-    if len(kinds) > 1:
-        ranked = sorted(kinds.items(), key=lambda kv: (-len(kv[1]), kv[0]))
-        others = ", ".join(f"{len(v)} {k}" for k, v in ranked[1:])
-        top, top_files = ranked[0]
-        dataset_warning(f"{frame_dir}: holds {len(top_files)} {top} and {others} images; "
-                        f"using the {top} ones")
-        images = ranked[0][1]
-    numbered = [(_frame_number(p), p) for p in images]
-    numbered.sort(key=lambda np_: (np_[0] is None, np_[0] or 0, np_[1].name))
-    seen: dict[int, Path] = {}
-    for num, p in numbered:
-        if num is None:
-            continue
-        if num in seen:
-            raise DatasetError(f"{frame_dir}: {seen[num].name} and {p.name} are both frame "
-                               f"{num}; expected one image per frame number")
-        seen[num] = p
-    return frame_dir, numbered
+    frame_dir, numbered = _frame_names(folder, prefer)
+    paths = _children(frame_dir, (n for _, n in numbered))
+    return frame_dir, [(k, p) for (k, _), p in zip(numbered, paths, strict=True)]
 
 
 _JPEG_SOF = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
@@ -401,8 +460,8 @@ class _Options:
     notes: list[str] = field(default_factory=list)
 
 
-def _select_range(frame_dir: Path, frames: list[tuple[int | None, Path]], lo: int,
-                  hi: int | None, source: str) -> list[Path]:
+def _select_range(frame_dir: Path, frames: list[tuple[int | None, str]], lo: int,
+                  hi: int | None, source: str) -> list[str]:
     sel = [p for num, p in frames if num is not None and num >= lo and (hi is None or num <= hi)]
     if not sel:
         nums = [num for num, _ in frames if num is not None]
@@ -432,7 +491,7 @@ def _load_folder(folder: Path, opts: _Options) -> list[Sequence]:
     attrs_path = folder / "attrs.txt"
     file_attrs = (read_attributes_file(attrs_path, opts.attribute_vocabulary)
                   if attrs_path.is_file() else ())
-    frames_cache: tuple[Path, list[tuple[int | None, Path]]] | None = None
+    frames_cache: tuple[Path, list[tuple[int | None, str]]] | None = None
     out: list[Sequence] = []
     for gt in gts:
         entry = _table_entry(folder.name, gt.name) if table_folder else None
@@ -444,14 +503,14 @@ def _load_folder(folder: Path, opts: _Options) -> list[Sequence]:
             continue
         if frames_cache is None or entry is not None:
             prefer = (entry.img_dir,) if entry is not None else ()
-            frames_cache = list_frames(folder, prefer)
+            frames_cache = _frame_names(folder, prefer)
         out.append(_make_sequence(folder, gt, suffix, entry, cfg, file_attrs, frames_cache, opts))
     return out
 
 
 def _make_sequence(folder: Path, gt: Path, suffix: str, entry: Otb100Entry | None,
                    cfg: _Cfg | None, file_attrs: tuple[str, ...],
-                   frames_info: tuple[Path, list[tuple[int | None, Path]]],
+                   frames_info: tuple[Path, list[tuple[int | None, str]]],
                    opts: _Options) -> Sequence:
     boxes = parse_ground_truth(gt)
     n = len(boxes)
@@ -513,10 +572,11 @@ def _make_sequence(folder: Path, gt: Path, suffix: str, entry: Otb100Entry | Non
     fa_path = folder / FRAME_ATTRIBUTES_FILE
     if fa_path.is_file():
         frame_attrs = _read_frame_attributes(fa_path, len(boxes))
+    paths = _children(frame_dir, selected)
     return Sequence(
-        name=name, frames=list(selected), ground_truth=boxes, attributes=tuple(attributes),
+        name=name, frames=paths, ground_truth=boxes, attributes=tuple(attributes),
         frame_attributes=frame_attrs, init_omit=init_omit, start_frame=start_frame,
-        image_size=image_size(selected[0]) if selected else None, aliases=tuple(aliases),
+        image_size=image_size(paths[0]) if paths else None, aliases=tuple(aliases),
         meta=meta,
     )
 

@@ -26,6 +26,7 @@ from stt_bench.datasets.otb import (
     find_sequence_folders,
     image_size,
     list_frames,
+    read_number_matrix,
     read_number_rows,
     read_text,
 )
@@ -57,7 +58,13 @@ def parse_vot_ground_truth(path: Path) -> np.ndarray:
         if line.lstrip().startswith("m"):
             raise DatasetError(f"{path}:{lineno}: a segmentation mask (VOT2020 'm...' line); "
                                f"masks are not supported: {_HINT}")
-    rows = read_number_rows(path, _HINT)
+    rows = read_number_matrix(path, _HINT)
+    if isinstance(rows, np.ndarray):
+        k = rows.shape[1]
+        if k == 4:
+            return rows
+        if k >= 6 and k % 2 == 0:
+            return polygon_to_box(rows)
     out = np.empty((len(rows), 4), dtype=np.float64)
     for lineno, row in enumerate(rows, start=1):
         k = len(row)
