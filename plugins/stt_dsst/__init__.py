@@ -1,1 +1,5 @@
-"""stt-bench built-in plugin package (placeholder until its issue lands)."""
+"""DSST (Danelljan et al., BMVC 2014) written in numpy/OpenCV for stt-bench."""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"

@@ -1,0 +1,165 @@
+"""Features for the correlation filters: our own vectorised FHOG, grey, windows and cropping.
+
+FHOG here follows the description of Felzenszwalb et al. (TPAMI 2010, section 6), written from
+the paper in numpy: per-pixel central-difference gradients; each pixel votes its magnitude into
+18 contrast-sensitive orientation bins, split linearly between the two nearest bins; votes are
+summed over square cells (hard spatial binning, no bilinear spread between cells); each cell is
+normalised by the energies of the four 2 x 2-cell blocks that contain it, truncated at 0.2; the
+result has 18 contrast-sensitive + 9 contrast-insensitive + 4 texture (gradient energy) channels
+= 31. The whole thing is a batch operation: N patches of one size in one call (the scale filter
+needs 33 at once).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+__all__ = ["Sampler", "fhog", "gaussian_label", "grey_cells", "hann", "rfft2"]
+
+_ORIENT = 18  # contrast-sensitive bins over 360 degrees
+_CLIP = 0.2
+_EPS = 1e-4
+
+
+def hann(n: int) -> np.ndarray:
+    """Symmetric Hann window of length n (zero at both ends), float32."""
+    return np.hanning(n).astype(np.float32) if n > 1 else np.ones(1, np.float32)
+
+
+def gaussian_label(shape: tuple[int, int], sigma: float) -> np.ndarray:
+    """A 2-D Gaussian of std ``sigma`` peaking at (h // 2, w // 2)."""
+    h, w = shape
+    ys = np.arange(h, dtype=np.float64) - h // 2
+    xs = np.arange(w, dtype=np.float64) - w // 2
+    return np.exp(-0.5 * (ys[:, None] ** 2 + xs[None, :] ** 2) / sigma**2).astype(np.float32)
+
+
+class Sampler:
+    """Sub-pixel, anti-aliased resampling of regions of one frame (built once per frame).
+
+    A region of any real size and centre is mapped exactly onto the output grid by an affine
+    warp (bilinear, border replicated). When it shrinks by more than 2x, it is read from a
+    2^L-times smaller pyramid level (cv2.pyrDown, built on first use) so that bilinear
+    sampling does not alias. Continuous coordinates: pixel i covers [i, i + 1).
+    """
+
+    def __init__(self, image: np.ndarray) -> None:
+        self.levels = [np.ascontiguousarray(image, dtype=np.float32)]
+
+    def _level(self, n: int) -> tuple[np.ndarray, int]:
+        """Pyramid level n (or the smallest there is) and its number."""
+        while len(self.levels) <= n and min(self.levels[-1].shape[:2]) >= 4:
+            self.levels.append(cv2.pyrDown(self.levels[-1]))
+        n = min(n, len(self.levels) - 1)
+        return self.levels[n], n
+
+    def sample(self, cx: float, cy: float, w: float, h: float, out_w: int, out_h: int
+               ) -> np.ndarray:
+        """The w x h region centred at (cx, cy), resampled to out_h x out_w."""
+        shrink = min(w / out_w, h / out_h)
+        level = int(np.floor(np.log2(shrink))) if shrink >= 2.0 else 0
+        image, level = self._level(level)
+        f = 2.0**level
+        ax, ay = w / out_w / f, h / out_h / f
+        # output pixel j (centre j + 0.5) <- region x = cx - w/2 + (j + 0.5) w / out_w,
+        # which in the level's pixel-index coordinates is x / f - 0.5
+        m = np.array([[ax, 0.0, (cx - w / 2.0) / f + 0.5 * ax - 0.5],
+                      [0.0, ay, (cy - h / 2.0) / f + 0.5 * ay - 0.5]])
+        return cv2.warpAffine(image, m, (out_w, out_h),
+                              flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                              borderMode=cv2.BORDER_REPLICATE)
+
+
+def fhog(patches: np.ndarray, cell: int = 4, texture: bool = True) -> np.ndarray:
+    """FHOG of a batch of grey patches (N x H x W float32) -> N x C x H/cell x W/cell.
+
+    C = 31 (18 sensitive + 9 insensitive + 4 texture) or 27 with ``texture=False``.
+    H and W are cut down to whole cells. Channels come first so that every elementwise
+    operation below runs over long contiguous rows (and the FFT takes channels as they are).
+    """
+    x = np.asarray(patches, dtype=np.float32)
+    if x.ndim == 2:
+        x = x[None]
+    n, h, w = x.shape
+    hc, wc = h // cell, w // cell
+    if hc < 1 or wc < 1:
+        raise ValueError(f"fhog: patch {h}x{w} is smaller than one {cell}x{cell} cell")
+    x = x[:, : hc * cell, : wc * cell]
+    h, w = hc * cell, wc * cell
+    # Central differences, one-sided at the border (np.gradient), on the whole batch at once.
+    gy, gx = np.gradient(x, axis=(1, 2))
+    mag = np.sqrt(gx * gx + gy * gy)
+    pos = np.arctan2(gy, gx) * np.float32(_ORIENT / (2.0 * np.pi))
+    pos %= _ORIENT  # fractional bin in [0, 18)
+    lower = pos.astype(np.intp)  # floor: pos >= 0
+    frac = pos - lower
+    lower %= _ORIENT  # pos may round up to exactly 18.0
+    upper = (lower + 1) % _ORIENT
+    # Every pixel votes into exactly two distinct bins, so plain fancy-index assignment builds
+    # the per-pixel histogram (much faster than np.add.at / bincount); cells then average it.
+    hw = h * w
+    slot = (np.arange(n, dtype=np.intp)[:, None] * (_ORIENT * hw)
+            + np.arange(hw, dtype=np.intp)[None, :]).reshape(n, h, w)
+    hist = np.zeros(n * _ORIENT * hw, np.float32)
+    hist[(slot + lower * hw).ravel()] = (mag * (1.0 - frac)).ravel()
+    hist[(slot + upper * hw).ravel()] = (mag * frac).ravel()
+    hist = hist.reshape(n, _ORIENT, h, w)
+    if cell > 1:
+        # per-pixel average over the cell: same value range for every cell size
+        hist = hist.reshape(n, _ORIENT, hc, cell, wc, cell).mean(axis=(3, 5))
+    half = _ORIENT // 2
+    insens = hist[:, :half] + hist[:, half:]
+    # Block energies: every 2 x 2 group of cells, with the border cells repeated.
+    energy = np.pad((insens * insens).sum(1), ((0, 0), (1, 1), (1, 1)), mode="edge")
+    block = energy[:, :-1, :-1] + energy[:, 1:, :-1] + energy[:, :-1, 1:] + energy[:, 1:, 1:]
+    # The four blocks touching cell (i, j) are block[i + di, j + dj], di, dj in {0, 1}.
+    norms = np.stack([block[:, :-1, :-1], block[:, 1:, :-1], block[:, :-1, 1:],
+                      block[:, 1:, 1:]], axis=1)
+    inv = 1.0 / np.sqrt(norms + _EPS)  # N x 4 x hc x wc
+    # Sum over the four normalisations, one at a time with in-place float32 ops. The 0.5 and
+    # 0.2357 scalings are the paper's: they keep the three groups in comparable ranges.
+    out = np.zeros((n, 27 + (4 if texture else 0), hc, wc), np.float32)
+    sens, ins = out[:, :_ORIENT], out[:, _ORIENT:27]
+    tmp_s = np.empty_like(hist)
+    tmp_i = np.empty_like(insens)
+    for k in range(4):
+        inv_k = inv[:, k : k + 1]
+        np.multiply(hist, inv_k, out=tmp_s)
+        np.minimum(tmp_s, _CLIP, out=tmp_s)
+        sens += tmp_s
+        if texture:
+            out[:, 27 + k] = 0.2357 * tmp_s.sum(1)
+        np.multiply(insens, inv_k, out=tmp_i)
+        np.minimum(tmp_i, _CLIP, out=tmp_i)
+        ins += tmp_i
+    out[:, :27] *= 0.5
+    return out
+
+
+def grey_cells(patches: np.ndarray, cell: int) -> np.ndarray:
+    """Mean grey value per cell, centred on zero: N x 1 x H/cell x W/cell (input in [0, 1])."""
+    x = np.asarray(patches, dtype=np.float32)
+    if x.ndim == 2:
+        x = x[None]
+    n, h, w = x.shape
+    hc, wc = h // cell, w // cell
+    x = x[:, : hc * cell, : wc * cell]
+    if cell > 1:
+        x = x.reshape(n, hc, cell, wc, cell).mean(axis=(2, 4))
+    return (x - 0.5)[:, None]
+
+
+def rfft2(channels: np.ndarray) -> np.ndarray:
+    """Half-spectrum 2-D DFT of each channel: C x H x W float32 -> C x H x (W//2+1) complex64
+    (the layout of np.fft.rfft2, so np.fft.irfft2 inverts it).
+
+    cv2.dft per channel, then the redundant half dropped: several times faster here than
+    numpy's rfft2 over the last two axes of a 3-D array, for the odd sizes a target gives.
+    """
+    c, h, w = channels.shape
+    full = np.empty((c, h, w), np.complex64)
+    view = full.view(np.float32).reshape(c, h, w, 2)
+    for i in range(c):
+        cv2.dft(np.ascontiguousarray(channels[i]), view[i], flags=cv2.DFT_COMPLEX_OUTPUT)
+    return np.ascontiguousarray(full[:, :, : w // 2 + 1])

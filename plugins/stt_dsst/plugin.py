@@ -1,0 +1,13 @@
+"""stt-bench plugin: registers our DSST tracker."""
+
+from __future__ import annotations
+
+import stt_bench
+from stt_bench.tracker import TrackerSpec
+from stt_dsst import __version__
+from stt_dsst.dsst import DSSTTracker
+
+
+@stt_bench.hookimpl
+def stt_bench_trackers() -> list[TrackerSpec]:
+    return [TrackerSpec.from_class(DSSTTracker, version=__version__)]
