@@ -23,6 +23,8 @@ import os
 import shutil
 import sys
 import uuid
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -40,12 +42,16 @@ from stt_bench.datasets.synthetic.render import (
 __all__ = [
     "GENERATOR_VERSION",
     "MANIFEST",
+    "SequenceJob",
     "cache_root",
     "ensure_preset",
+    "generate_into",
     "generate_preset",
     "load_generated",
+    "preset_cache_dir",
     "preset_key",
     "verify_manifest",
+    "write_dataset",
     "write_preset",
 ]
 
@@ -106,8 +112,25 @@ def _progress(total: int, desc: str, enabled: bool):  # noqa: ANN202 - tqdm or a
                 disable=not (enabled and sys.stderr.isatty()))
 
 
-def write_preset(preset: Preset, out: Path, progress: bool = True) -> Path:
-    """Render ``preset`` into the empty or absent folder ``out``; the manifest comes last."""
+FrameSink = Callable[[int, np.ndarray], None]
+
+
+@dataclass(frozen=True)
+class SequenceJob:
+    """One sequence to write: ``render(sink)`` feeds frames to ``sink`` and returns
+    (N x 4 1-based boxes, {code: N bools}, sequence attribute codes, metadata)."""
+
+    name: str
+    subset: str
+    split: str
+    n_frames: int
+    render: Callable[[FrameSink], tuple[np.ndarray, dict[str, np.ndarray], tuple[str, ...], dict]]
+
+
+def write_dataset(out: Path, info: dict, jobs: list[SequenceJob], codes: tuple[str, ...],
+                  progress: bool = True) -> Path:
+    """Write ``jobs`` in STT layout under ``out`` plus dataset.json (``info`` + splits,
+    subsets, sequence list); the checksum manifest is written last, atomically."""
     import cv2
 
     out = Path(out)
@@ -122,45 +145,61 @@ def write_preset(preset: Preset, out: Path, progress: bool = True) -> Path:
 
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)  # one code path, no scheduling effects on the bytes
-    bar = _progress(preset.n_frames, f"generating {preset.name}", progress)
+    bar = _progress(sum(j.n_frames for j in jobs), f"generating {info['name']}", progress)
     try:
-        for plan in preset.sequences:
-            base = f"{plan.config.subset}/{plan.name}"
+        for job in jobs:
+            base = f"{job.subset}/{job.name}"
 
             def sink(i: int, frame: np.ndarray, base: str = base) -> None:
                 put(f"{base}/img/{i + 1:04d}.jpg", encode_jpeg(frame))
                 bar.update(1)
 
-            r = render_sequence_detailed(plan.config, plan.seed, sink=sink)
-            gt = "".join(",".join(_fmt(v) for v in row) + "\n" for row in r.ground_truth)
+            gt_arr, frame_attrs, attrs, meta = job.render(sink)
+            gt = "".join(",".join(_fmt(v) for v in row) + "\n" for row in gt_arr)
             put(f"{base}/groundtruth_rect.txt", gt.encode())
-            put(f"{base}/attrs.txt", (", ".join(plan.config.challenges) + "\n").encode())
-            lines = ["frame," + ",".join(CHALLENGES)]
-            for i in range(len(r.ground_truth)):
-                lines.append(f"{i + 1}," + ",".join(
-                    str(int(r.frame_attributes[c][i])) for c in CHALLENGES))
+            put(f"{base}/attrs.txt", (", ".join(attrs) + "\n").encode())
+            lines = [",".join(("frame",) + codes)]
+            for i in range(len(gt_arr)):
+                lines.append(",".join([str(i + 1)] + [str(int(frame_attrs[c][i]))
+                                                      for c in codes]))
             put(f"{base}/frame_attributes.csv", ("\n".join(lines) + "\n").encode())
-            meta = _plan_json(plan) | {"subset": plan.config.subset, "tool": plan.config.tool,
-                                       "render": r.meta, "generator": GENERATOR_VERSION}
             put(f"{base}/meta.json", json.dumps(meta, indent=1, sort_keys=True).encode())
     finally:
         bar.close()
         cv2.setNumThreads(threads)
     splits: dict[str, list[str]] = {}
     subsets: dict[str, list[str]] = {}
-    for plan in preset.sequences:
-        splits.setdefault(plan.split, []).append(plan.name)
-        subsets.setdefault(plan.config.subset, []).append(plan.name)
-    info = {"name": preset.name, "description": preset.description,
-            "generator": GENERATOR_VERSION, "key": preset_key(preset),
-            "precision_threshold": preset.precision_threshold,
-            "attribute_names": ATTRIBUTE_NAMES, "splits": splits, "subsets": subsets,
-            "sequences": [{"name": p.name, "subset": p.config.subset, "split": p.split}
-                          for p in preset.sequences]}
+    for job in jobs:
+        splits.setdefault(job.split, []).append(job.name)
+        subsets.setdefault(job.subset, []).append(job.name)
+    info = dict(info) | {"splits": splits, "subsets": subsets,
+                         "sequences": [{"name": j.name, "subset": j.subset, "split": j.split}
+                                       for j in jobs]}
     put("dataset.json", json.dumps(info, indent=1).encode())
     manifest = "".join(f"{digest}  {rel}\n" for rel, digest in sorted(files.items()))
     _write_atomic(out / MANIFEST, manifest.encode())
     return out
+
+
+def _preset_job(plan: SequencePlan) -> SequenceJob:
+    def render(sink: FrameSink) -> tuple[np.ndarray, dict[str, np.ndarray], tuple[str, ...],
+                                         dict]:
+        r = render_sequence_detailed(plan.config, plan.seed, sink=sink)
+        meta = _plan_json(plan) | {"subset": plan.config.subset, "tool": plan.config.tool,
+                                   "render": r.meta, "generator": GENERATOR_VERSION}
+        return r.ground_truth, r.frame_attributes, plan.config.challenges, meta
+
+    return SequenceJob(plan.name, plan.config.subset, plan.split, plan.config.n_frames, render)
+
+
+def write_preset(preset: Preset, out: Path, progress: bool = True) -> Path:
+    """Render ``preset`` into the empty or absent folder ``out``; the manifest comes last."""
+    info = {"name": preset.name, "description": preset.description,
+            "generator": GENERATOR_VERSION, "key": preset_key(preset),
+            "precision_threshold": preset.precision_threshold,
+            "attribute_names": ATTRIBUTE_NAMES}
+    return write_dataset(out, info, [_preset_job(p) for p in preset.sequences], CHALLENGES,
+                         progress)
 
 
 def _fingerprint(root: Path, rels: list[str]) -> str:
@@ -248,12 +287,12 @@ def load_generated(root: Path, full_check: bool = False) -> Dataset:
                    root=root, description=info.get("description", ""))
 
 
-def _generate_into(preset: Preset, final: Path, progress: bool) -> Path:
-    """Render into a private sibling folder, then rename it into place in one step."""
+def generate_into(write: Callable[[Path], Path], final: Path) -> Path:
+    """Run ``write(tmp)`` on a private sibling folder, then rename it into place in one step."""
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = final.with_name(f".{final.name}.{os.getpid()}.{uuid.uuid4().hex[:6]}.partial")
     try:
-        write_preset(preset, tmp, progress)
+        write(tmp)
         try:
             os.rename(tmp, final)
         except OSError:
@@ -269,46 +308,73 @@ def _generate_into(preset: Preset, final: Path, progress: bool) -> Path:
     return final
 
 
-def preset_cache_dir(name: str) -> Path:
-    preset = get_preset(name)
-    return cache_root() / "synthetic" / f"{name}-{preset_key(preset)}"
+def _resolve(preset: str | Preset) -> Preset:
+    if isinstance(preset, Preset):
+        return preset
+    try:
+        return get_preset(preset)
+    except ValueError as exc:
+        raise DatasetError(f"{exc} (or stt-stills)") from None
 
 
-def ensure_preset(name: str, progress: bool = True) -> Path:
-    """The cached folder of preset ``name``, generated (or regenerated if damaged) as needed."""
-    preset = get_preset(name)
-    final = cache_root() / "synthetic" / f"{name}-{preset_key(preset)}"
+def preset_cache_dir(preset: str | Preset) -> Path:
+    """Where the cache keeps ``preset`` (the folder name carries the content key)."""
+    p = _resolve(preset)
+    return cache_root() / "synthetic" / f"{p.name}-{preset_key(p)}"
+
+
+def ensure_preset(preset: str | Preset, progress: bool = True) -> Path:
+    """The cached folder of ``preset`` (a name or a Preset), generated or regenerated as needed.
+
+    A folder that fails its manifest check (missing, half-written, corrupt) is deleted and
+    rendered again; it is never used.
+    """
+    p = _resolve(preset)
+    final = preset_cache_dir(p)
     if final.is_dir():
         problem = verify_manifest(final)
         if problem is None:
             return final
-        print(f"stt-bench: regenerating {name}: {problem}", file=sys.stderr)
+        print(f"stt-bench: regenerating {p.name}: {problem}", file=sys.stderr)
         shutil.rmtree(final, ignore_errors=True)
-    return _generate_into(preset, final, progress)
+    return generate_into(lambda d: write_preset(p, d, progress), final)
 
 
-def generate_preset(name: str, out: Path, progress: bool = True) -> Path:
-    """Write preset ``name`` in STT layout to ``out`` (absent or empty); returns ``out``.
+def generate_preset(name: str | Preset, out: Path, progress: bool = True) -> Path:
+    """Write preset ``name`` (stt-synth, stt-synth-full, stt-stills) in STT layout to ``out``.
 
-    Copies the cache when it holds a valid copy, else renders. A folder that already holds a
-    valid copy of the same preset version is left as it is.
+    ``out`` must be absent or empty; returns it. Copies the cache when that holds a valid
+    copy, else renders. A folder already holding a valid copy of the same preset version is
+    left as it is.
     """
-    preset = get_preset(name)
     out = Path(out).expanduser()
+    if name == "stt-stills":
+        from stt_bench.datasets.synthetic.stills import StillsConfig, _stills_key, write_stills
+
+        key, cached = _stills_key(StillsConfig()), None
+
+        def write(d: Path) -> Path:
+            return write_stills(StillsConfig(), d, progress)
+    else:
+        p = _resolve(name)
+        key, cached = preset_key(p), preset_cache_dir(p)
+
+        def write(d: Path) -> Path:
+            return write_preset(p, d, progress)
+    if out.exists() and not out.is_dir():
+        raise DatasetError(f"{out}: exists and is not a folder")
     if out.exists() and any(out.iterdir()):
         if (out / MANIFEST).is_file() and verify_manifest(out) is None:
             info = json.loads((out / "dataset.json").read_text())
-            if info.get("key") == preset_key(preset):
+            if info.get("key") == key:
                 return out
         raise DatasetError(f"{out}: folder is not empty; give a new or empty folder")
-    cached = cache_root() / "synthetic" / f"{name}-{preset_key(preset)}"
-    if cached.is_dir() and verify_manifest(cached) is None:
-        if out.exists():
-            out.rmdir()
+    if out.exists():
+        out.rmdir()
+    if cached is not None and cached.is_dir() and verify_manifest(cached) is None:
+        out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_name(f".{out.name}.{uuid.uuid4().hex[:6]}.partial")
         shutil.copytree(cached, tmp, ignore=shutil.ignore_patterns(_STAMP))
         os.rename(tmp, out)
         return out
-    if out.exists():
-        out.rmdir()
-    return _generate_into(preset, out, progress)
+    return generate_into(write, out)

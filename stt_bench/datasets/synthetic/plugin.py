@@ -1,14 +1,15 @@
-"""The synthetic datasets' plugin: stt-synth (the default) and stt-synth-full."""
+"""The synthetic datasets' plugin: stt-synth (the default), stt-synth-full and stt-stills."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import stt_bench
 from stt_bench.datasets.base import Dataset, DatasetSpec
 
 
-def _preset_loader(name: str):  # noqa: ANN202 - returns DatasetSpec.load
+def _preset_loader(name: str) -> Callable[[Path | None], Dataset]:
     def load(root: Path | None) -> Dataset:
         from stt_bench.datasets.synthetic.cache import ensure_preset, load_generated
 
@@ -16,6 +17,13 @@ def _preset_loader(name: str):  # noqa: ANN202 - returns DatasetSpec.load
         return load_generated(root if root is not None else ensure_preset(name))
 
     return load
+
+
+def _load_stills(root: Path | None) -> Dataset:
+    # scikit-image is imported only here, so listing datasets works without the train extra
+    from stt_bench.datasets.synthetic.stills import load_stills
+
+    return load_stills(root=root)
 
 
 @stt_bench.hookimpl
@@ -31,4 +39,9 @@ def stt_bench_datasets() -> list[DatasetSpec]:
             description="synthetic mirror of STT's Table 1: 28 train + 17 test sequences, "
                         "22,591 frames at 1920x1080, generated on first use",
             layout="stt", precision_threshold=50.0, needs_root=False),
+        DatasetSpec(
+            name="stt-stills", load=_load_stills,
+            description="real-photo training sequences: 300 x 20 frames at 480x360 made from "
+                        "scikit-image's sample photos (needs the `train` extra)",
+            layout="otb", precision_threshold=20.0, needs_root=False),
     ]

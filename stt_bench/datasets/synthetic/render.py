@@ -305,10 +305,18 @@ class _Layer:
         self.rgb = np.zeros((y1 - y0, x1 - x0, 3), np.uint8)
         self.alpha = np.zeros((y1 - y0, x1 - x0), np.uint8)
 
-    def blur(self, vec: np.ndarray) -> None:
+    def blur(self, vec: np.ndarray, box: tuple[int, int, int, int] | None = None) -> None:
+        """Motion-blur the layer, or only ``box`` (x0, y0, x1, y1 in frame pixels)."""
         ker = _line_kernel(vec)
-        self.rgb = cv2.filter2D(self.rgb, -1, ker, borderType=cv2.BORDER_CONSTANT)
-        self.alpha = cv2.filter2D(self.alpha, -1, ker, borderType=cv2.BORDER_CONSTANT)
+        if box is None:
+            box = (self.x0, self.y0, self.x1, self.y1)
+        bx0, by0 = max(box[0], self.x0) - self.x0, max(box[1], self.y0) - self.y0
+        bx1, by1 = min(box[2], self.x1) - self.x0, min(box[3], self.y1) - self.y0
+        if bx1 <= bx0 or by1 <= by0:
+            return
+        for arr in (self.rgb, self.alpha):
+            arr[by0:by1, bx0:bx1] = cv2.filter2D(arr[by0:by1, bx0:bx1], -1, ker,
+                                                 borderType=cv2.BORDER_REPLICATE)
 
     def composite(self, frame: np.ndarray) -> None:
         roi = frame[self.y0:self.y1, self.x0:self.x1]
@@ -391,7 +399,12 @@ def _draw_instrument(inst: _Instrument, i: int, r0: float, gain: float, size: tu
         if want_mask:
             head_mask = (bx0, by0, union > 0)
     if blur is not None:
-        layer.blur(blur)
+        # Blur along the shaft axis changes nothing but the head end, so a shaft sliding
+        # along itself only needs its head region blurred (a large saving on big layers).
+        across = abs(float(blur[0] * -np.sin(th) + blur[1] * np.cos(th)))
+        reach = int(np.ceil(np.hypot(*blur))) + int(HEAD_LENGTH * r * 0.5)
+        layer.blur(blur, None if across >= 2.0 else (hx0 - reach, hy0 - reach, hx1 + reach,
+                                                      hy1 + reach))
     return layer, head_mask
 
 
@@ -446,7 +459,7 @@ def _plan(cfg: SceneConfig, rng: np.random.Generator) -> dict:
     ch = set(cfg.challenges)
     centre = np.array([w / 2.0, h / 2.0]) + rng.uniform(-0.04, 0.04, 2) * (w, h)
     half = np.array([0.31 * w, 0.28 * h])
-    r0 = 0.024 * h
+    r0 = 0.03 * h
     pool = SUBSETS[cfg.subset]
     shaft_rgb = _SHAFT_RGB[cfg.subset]
 
@@ -518,9 +531,11 @@ def _plan(cfg: SceneConfig, rng: np.random.Generator) -> dict:
         if occluder == "instrument":
             tool = str(rng.choice([t for t in pool if t != cfg.tool]))
             th_o = theta + rng.choice([-1.0, 1.0]) * rng.uniform(0.7, 2.2)
-            lam = rng.uniform(1.6, 2.4) * head_len
-            depth = rng.uniform(-0.35, 0.35)
-            lateral = (1.0 - near) * 3.5 + near * depth  # in head lengths
+            # inserted along its own axis across the target, then pulled back: the shaft
+            # covers the target only while the head is past it
+            reach = rng.uniform(1.4, 2.2)
+            lam = ((1.0 - near) * -1.6 + near * reach) * head_len
+            lateral = np.full(n, rng.uniform(-0.3, 0.3))  # in head lengths
             ax = np.stack([np.cos(th_o), np.sin(th_o)], 1)
             nrm = np.stack([-np.sin(th_o), np.cos(th_o)], 1)
             opos = tip_mid + ax * lam[:, None] + nrm * (lateral * head_len)[:, None]
@@ -619,6 +634,10 @@ def render_sequence_detailed(config: SceneConfig, seed: int,
     ys, xs = np.mgrid[0:h, 0:w].astype(np.float32)
     xn = (xs - w / 2) / (w / 2)
     yn = (ys - h / 2) / (w / 2)
+    w2, h2 = max(16, w // 2), max(12, h // 2)
+    ys2, xs2 = np.mgrid[0:h2, 0:w2].astype(np.float32)
+    xn2 = (xs2 * (w / w2) - w / 2) / (w / 2)
+    yn2 = (ys2 * (h / h2) - h / 2) / (w / 2)
     xg = (np.arange(w, dtype=np.float32) - w / 2) / (w / 2)
     yg = (np.arange(h, dtype=np.float32) - h / 2) / (w / 2)
     if plan["field_stop"]:
@@ -650,15 +669,18 @@ def render_sequence_detailed(config: SceneConfig, seed: int,
         m = np.array([[c, -s, cx - c * w / 2 + s * h / 2], [s, c, cy - s * w / 2 - c * h / 2]])
         tissue = cv2.warpAffine(canvas, m, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                                 borderMode=cv2.BORDER_REFLECT)
-        nrm = cv2.warpAffine(aux, m, (w, h), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+        # wet speculars, where the surface normal points back at the scope's light; at half
+        # the internal resolution (they are smooth blobs), then upsampled
+        m2 = m * np.array([[w / w2, h / h2, 1.0]])
+        nrm = cv2.warpAffine(aux, m2, (w2, h2), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                              borderMode=cv2.BORDER_REFLECT)
         lx, ly = plan["light"][i]
-        # wet speculars: where the surface normal points back at the scope's light
-        dx = (nrm[..., 0].astype(np.float32) - 128) / 127 - np.float32(0.9) * (xn - lx)
-        dy = (nrm[..., 1].astype(np.float32) - 128) / 127 - np.float32(0.9) * (yn - ly)
+        dx = (nrm[..., 0].astype(np.float32) - 128) / 127 - np.float32(0.9) * (xn2 - lx)
+        dy = (nrm[..., 1].astype(np.float32) - 128) / 127 - np.float32(0.9) * (yn2 - ly)
         e = np.clip(1.0 - (dx * dx + dy * dy) / np.float32(0.02), 0.0, 1.0)
         e = e * e
-        spec = e * e * (nrm[..., 2].astype(np.float32) / 255)
+        spec = cv2.resize(e * e * (nrm[..., 2].astype(np.float32) / 255), (w, h),
+                          interpolation=cv2.INTER_LINEAR)
         fall = np.clip(1.0 - 0.3 * ((xg - lx) ** 2)[None, :] - 0.3 * ((yg - ly) ** 2)[:, None],
                        0.3, 1.0) * np.float32(g)
         img = tissue.astype(np.float32) * fall[..., None] + (245.0 * min(g, 1.2)) * spec[..., None]
@@ -668,12 +690,12 @@ def render_sequence_detailed(config: SceneConfig, seed: int,
         for inst in insts_below:
             v = np.gradient(inst.pos, axis=0)[i] * _EXPOSURE
             layer, _ = _draw_instrument(inst, i, plan["r0"], g, (w, h),
-                                        v if np.hypot(*v) >= 1.5 else None, False)
+                                        v if np.hypot(*v) >= 3.0 else None, False)
             if layer is not None:
                 layer.composite(frame)
         tv = vel[i] * _EXPOSURE
         layer, hm = _draw_instrument(target, i, plan["r0"], g, (w, h),
-                                     tv if np.hypot(*tv) >= 1.5 else None, True)
+                                     tv if np.hypot(*tv) >= 3.0 else None, True)
         if layer is not None:
             layer.composite(frame)
         if hm is None or not hm[2].any():
@@ -693,7 +715,7 @@ def render_sequence_detailed(config: SceneConfig, seed: int,
         for inst in insts_above:
             v = np.gradient(inst.pos, axis=0)[i] * _EXPOSURE
             layer, _ = _draw_instrument(inst, i, plan["r0"], g, (w, h),
-                                        v if np.hypot(*v) >= 1.5 else None, False)
+                                        v if np.hypot(*v) >= 3.0 else None, False)
             if layer is not None:
                 layer.composite(frame)
                 add_cover(layer.alpha, layer.x0, layer.y0)
