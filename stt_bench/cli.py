@@ -159,10 +159,8 @@ def cmd_list(args: argparse.Namespace) -> int:
     from stt_bench.datasets.listing import describe_datasets
 
     for row in describe_datasets(registry):
-        count = row.get("sequences")
-        state = f"{count} sequences" if count is not None else f"unavailable: {row.get('reason')}"
         print(f"{row['name']:<16} {row.get('source', ''):<10} {row.get('layout', ''):<10} "
-              f"{state}; root: {row.get('root') or '-'}")
+              f"{row['status']}; root: {row.get('root') or '-'}")
         if args.verbose and row.get("description"):
             print(f"{'':<18}{row['description']}")
     return 0

@@ -314,10 +314,7 @@ def _image_names(folder: Path) -> list[str]:
 
 
 def _children(folder: Path, names: Iterable[str]) -> list[Path]:
-    # Path construction dominates loading a big dataset (59k frames for OTB-100): use
-    # pathlib's own child constructor where this Python has it (5x faster than `/`).
-    make = getattr(folder, "_make_child_relpath", None) or folder.joinpath
-    return [make(n) for n in names]
+    return [folder / n for n in names]
 
 
 def _frame_names(folder: Path, prefer: Iterable[str] = ()
