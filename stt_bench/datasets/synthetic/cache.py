@@ -50,13 +50,16 @@ __all__ = [
     "load_generated",
     "preset_cache_dir",
     "preset_key",
+    "source_digest",
     "verify_manifest",
     "write_dataset",
     "write_preset",
 ]
 
-# Bump whenever a change to the renderer or the presets changes any output byte.
-GENERATOR_VERSION = "1"
+# Bump whenever a change to the renderer or the presets changes any output byte. The key also
+# hashes the generator's own source files, so an edit regenerates even if nobody bumps this.
+GENERATOR_VERSION = "2"
+_SOURCES = ("render.py", "tools.py", "presets.py", "stills.py")
 MANIFEST = "checksums.sha256"
 _STAMP = ".verified"  # not in the manifest: a stat fingerprint of the last full check
 ENV_CACHE = "STT_BENCH_CACHE"
@@ -73,11 +76,22 @@ def _plan_json(plan: SequencePlan) -> dict:
             "config": dataclasses.asdict(plan.config)}
 
 
+def source_digest() -> str:
+    """sha256 over the generator's source files (any edit changes every cache key)."""
+    h = hashlib.sha256()
+    here = Path(__file__).resolve().parent
+    for name in _SOURCES:
+        h.update(name.encode() + b"\0" + (here / name).read_bytes())
+    return h.hexdigest()
+
+
 def preset_key(preset: Preset) -> str:
-    """A digest of everything that decides the bytes: generator version, scenes, seeds, codec."""
+    """A digest of everything that decides the bytes: generator version and source, scenes,
+    seeds, codec and library versions."""
     import cv2
 
-    blob = json.dumps({"generator": GENERATOR_VERSION, "jpeg_quality": JPEG_QUALITY,
+    blob = json.dumps({"generator": GENERATOR_VERSION, "source": source_digest(),
+                       "jpeg_quality": JPEG_QUALITY,
                        "opencv": cv2.__version__, "numpy": np.__version__,
                        "name": preset.name, "sequences": [_plan_json(p) for p in preset.sequences]},
                       sort_keys=True)

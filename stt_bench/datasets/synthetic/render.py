@@ -319,11 +319,11 @@ class _Layer:
                                                  borderType=cv2.BORDER_REPLICATE)
 
     def composite(self, frame: np.ndarray) -> None:
+        # OpenCV's saturating 8-bit arithmetic: one SIMD pass per step
         roi = frame[self.y0:self.y1, self.x0:self.x1]
-        inv = (255 - self.alpha).astype(np.uint16)[..., None]
-        under = (roi.astype(np.uint16) * inv + 127) // 255
-        np.minimum(under + self.rgb, 255, out=under)
-        roi[...] = under.astype(np.uint8)
+        inv = cv2.merge([255 - self.alpha] * 3)
+        under = cv2.multiply(roi, inv, scale=1.0 / 255.0)
+        roi[...] = cv2.add(under, self.rgb)
 
 
 def _draw_instrument(inst: _Instrument, i: int, r0: float, gain: float, size: tuple[int, int],
@@ -384,12 +384,15 @@ def _draw_instrument(inst: _Instrument, i: int, r0: float, gain: float, size: tu
         sub_a = layer.alpha[by0 - y0:by1 - y0, bx0 - x0:bx1 - x0].astype(np.float32) / 255
         union = np.zeros((by1 - by0, bx1 - bx0), np.uint8)
         m8 = np.zeros_like(union)
+        shaded: dict[str, np.ndarray] = {}  # parts of one material share their shading
         for part, poly in zip(parts, head_polys, strict=True):
             m8[...] = 0
             _fill(m8, [poly], hoff, 255)
             np.maximum(union, m8, out=union)
             m = (m8.astype(np.float32) / 255)[..., None]
-            col = _shade(part.material, v / 1.15, gain)
+            if part.material not in shaded:
+                shaded[part.material] = _shade(part.material, v / 1.15, gain)
+            col = shaded[part.material]
             sub_rgb = sub_rgb * (1 - m) + col * m
             sub_a = sub_a + m[..., 0] * (1 - sub_a)
         layer.rgb[by0 - y0:by1 - y0, bx0 - x0:bx1 - x0] = np.clip(sub_rgb + 0.5, 0, 255).astype(
@@ -648,7 +651,7 @@ def render_sequence_detailed(config: SceneConfig, seed: int,
         stop = stop * (1.0 - 0.35 * (rr / plan["fs_radius"]) ** 2)
     else:
         stop = 1.0 - 0.55 * (xn * xn + yn * yn) / float(1.0 + (h / w) ** 2)
-    stop8 = np.clip(stop * 255 + 0.5, 0, 255).astype(np.uint16)[..., None]
+    stop8 = cv2.merge([np.clip(stop * 255 + 0.5, 0, 255).astype(np.uint8)] * 3)
 
     target: _Instrument = plan["target"]
     insts_below: list[_Instrument] = plan["below"]
@@ -674,17 +677,18 @@ def render_sequence_detailed(config: SceneConfig, seed: int,
         m2 = m * np.array([[w / w2, h / h2, 1.0]])
         nrm = cv2.warpAffine(aux, m2, (w2, h2), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                              borderMode=cv2.BORDER_REFLECT)
-        lx, ly = plan["light"][i]
+        lx, ly = (float(v) for v in plan["light"][i])  # python floats keep arrays float32
         dx = (nrm[..., 0].astype(np.float32) - 128) / 127 - np.float32(0.9) * (xn2 - lx)
         dy = (nrm[..., 1].astype(np.float32) - 128) / 127 - np.float32(0.9) * (yn2 - ly)
         e = np.clip(1.0 - (dx * dx + dy * dy) / np.float32(0.02), 0.0, 1.0)
         e = e * e
         spec = cv2.resize(e * e * (nrm[..., 2].astype(np.float32) / 255), (w, h),
                           interpolation=cv2.INTER_LINEAR)
-        fall = np.clip(1.0 - 0.3 * ((xg - lx) ** 2)[None, :] - 0.3 * ((yg - ly) ** 2)[:, None],
-                       0.3, 1.0) * np.float32(g)
-        img = tissue.astype(np.float32) * fall[..., None] + (245.0 * min(g, 1.2)) * spec[..., None]
-        frame = np.clip(img + 0.5, 0, 255).astype(np.uint8)
+        fall = np.maximum(1.0 - 0.3 * ((xg - lx) ** 2)[None, :] - 0.3 * ((yg - ly) ** 2)[:, None],
+                          0.3) * np.float32(g)
+        img = cv2.multiply(tissue, cv2.merge([fall] * 3), dtype=cv2.CV_32F)
+        img = cv2.scaleAdd(cv2.merge([spec] * 3), 245.0 * min(g, 1.2), img)
+        frame = cv2.convertScaleAbs(img)  # rounds and saturates to uint8
         ref_tissue = frame
         # instruments below the target, the target, then whatever covers it
         for inst in insts_below:
@@ -758,10 +762,9 @@ def render_sequence_detailed(config: SceneConfig, seed: int,
                 add_cover(sl.alpha, x0, y0)
         cover_frac[i] = float((cover[hmask] > 127).mean())
         # optics and sensor: field stop / vignette, then noise
-        out = (frame.astype(np.uint16) * stop8 + 127) // 255
         oy, ox = noise_off[i]
-        out = out.astype(np.int16) + noise[oy:oy + h, ox:ox + w]
-        frame = np.clip(out, 0, 255).astype(np.uint8)
+        frame = cv2.add(cv2.multiply(frame, stop8, scale=1.0 / 255.0),
+                        noise[oy:oy + h, ox:ox + w], dtype=cv2.CV_8U)
         if (w, h) != (config.width, config.height):
             frame = cv2.resize(frame, (config.width, config.height),
                                interpolation=cv2.INTER_LINEAR)

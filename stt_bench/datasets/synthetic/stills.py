@@ -214,7 +214,10 @@ def _stills_key(config: StillsConfig) -> str:
     photos = sorted(available_photos())  # first: a clear error when scikit-image is missing
     import skimage
 
-    blob = json.dumps({"v": STILLS_VERSION, "config": dataclasses.asdict(config),
+    from stt_bench.datasets.synthetic.cache import source_digest
+
+    blob = json.dumps({"v": STILLS_VERSION, "source": source_digest(),
+                       "config": dataclasses.asdict(config),
                        "photos": photos, "skimage": skimage.__version__,
                        "opencv": cv2.__version__, "numpy": np.__version__}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
