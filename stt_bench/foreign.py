@@ -17,6 +17,7 @@ names OTB-2013 sequences in lower case: ``basketball_KCF.mat``).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,6 +33,41 @@ __all__ = [
 ]
 
 MAX_DEPTH = 3  # R/<dataset>/<tracker>/<param> is as deep as any toolkit nests
+
+
+_TO_SPACE = str.maketrans(",\t;", "   ")
+
+
+def _parse_numbers(text: str) -> np.ndarray:
+    """All numbers of a comma/tab/space separated text in one C call; ValueError if any
+    token is not a number (numpy warns and stops early there: turned into an error)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            return np.fromstring(text.translate(_TO_SPACE), sep=" ")
+        except (DeprecationWarning, ValueError) as exc:
+            raise ValueError(str(exc)) from None
+
+
+def _fast_boxes(path: Path) -> np.ndarray:
+    """N x 4 boxes from a text result file, parsed by numpy (as fast as got10k's loadtxt);
+    an irregular file goes through :func:`read_boxes` for its file-and-line error."""
+    try:
+        text = path.read_text(encoding="utf-8").strip()
+        lines = text.count("\n") + 1 if text else 0
+        values = _parse_numbers(text) if lines else np.empty(0)
+        if values.size == 4 * lines and "\n\n" not in text:
+            return values.reshape(-1, 4)
+    except (OSError, ValueError, UnicodeDecodeError):
+        pass
+    return read_boxes(path)
+
+
+def _fast_times(path: Path) -> np.ndarray:
+    try:
+        return _parse_numbers(path.read_text(encoding="utf-8").strip())
+    except (OSError, ValueError, UnicodeDecodeError):
+        return read_times(path)
 
 
 @dataclass
@@ -195,9 +231,16 @@ def _tracker_from_dir(directory: Path, name: str, layout: str, names: _Names,
         stem = path.name[: -len(".txt")]
         for tpath in (directory / f"{stem}_time.txt", times_dir / f"{stem}_time.txt"):
             if tpath.is_file():
-                tr.fps[seq] = fps_summary(read_times(tpath))["fps"]
+                tr.fps[seq] = _tracking_fps(_fast_times(tpath))
                 break
     return tr
+
+
+def _tracking_fps(times: np.ndarray) -> float:
+    """(N - 1) / sum of update times, as :func:`stt_bench.results.fps_summary` defines it."""
+    updates = times[1:]
+    total = float(updates.sum())
+    return updates.size / total if total > 0 else fps_summary(times)["fps"]
 
 
 def _trackers_from_mat_dir(directory: Path, names: _Names) -> dict[str, TrackerResults]:
@@ -220,14 +263,17 @@ def _trackers_from_mat_dir(directory: Path, names: _Names) -> dict[str, TrackerR
 
 
 def find_results(dataset: Dataset, results_dir: Path, trackers: list[str] | None = None,
-                 load: bool = True) -> dict[str, TrackerResults]:
+                 load: bool = True, skipped: list[str] | None = None
+                 ) -> dict[str, TrackerResults]:
     """Every tracker with results for ``dataset`` under ``results_dir``.
 
     Our layout ``<results>/<dataset>/<tracker>`` is searched first; a tracker name found
     again in another layout deeper down is skipped (the first wins). ``trackers`` restricts
     (and orders) the names; an unknown one raises ValueError listing those found. With
     ``load`` the boxes (and FPS) are read; result files are not checked against the ground
-    truth here (see :func:`stt_bench.report.run_report`).
+    truth here (see :func:`stt_bench.report.run_report`). When ``trackers`` is not given, a
+    tracker whose files cannot be read (e.g. an affine-type OTB .mat) is left out and the
+    reason, naming the file, is appended to ``skipped``; a named tracker raises instead.
     """
     root = Path(results_dir)
     if not root.is_dir():
@@ -263,8 +309,15 @@ def find_results(dataset: Dataset, results_dir: Path, trackers: list[str] | None
                              f"dataset {dataset.name!r} (found: {have})")
         found = {t: found[t] for t in trackers}
     if load:
-        for tr in found.values():
-            _load(tr, dataset)
+        for name, tr in list(found.items()):
+            try:
+                _load(tr, dataset)
+            except ResultFileError as exc:
+                if trackers:
+                    raise
+                del found[name]
+                if skipped is not None:
+                    skipped.append(f"tracker {name!r} left out: {exc}")
     return found
 
 
@@ -278,7 +331,7 @@ def _load(tr: TrackerResults, dataset: Dataset) -> None:
                 tr.fps[seq] = fps
             first = start if start is not None else 1
         else:
-            boxes = read_boxes(path)
+            boxes = _fast_boxes(path)
         extra = len(boxes) - len(sequence)
         if tr.layout != "stt-bench" and extra > 0 and extra == sequence.start_frame - first:
             # A foreign run that began before the evaluated range (MDNet's Tiger1 from image

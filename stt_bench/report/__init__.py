@@ -45,8 +45,9 @@ def evaluate_results(dataset: Dataset, results_dir: Path, *, trackers: list[str]
                      precision_threshold: float | None = None, preset: str = "otb"
                      ) -> tuple[EvaluationResult, dict[str, TrackerResults], list[str]]:
     """Find, check and evaluate the stored results; returns (result, found, notes)."""
-    found = find_results(dataset, Path(results_dir), trackers)
-    notes = _check_lengths(dataset, found)
+    skipped: list[str] = []
+    found = find_results(dataset, Path(results_dir), trackers, skipped=skipped)
+    notes = skipped + _check_lengths(dataset, found)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # padding is reported above, naming the file
         result = evaluate(

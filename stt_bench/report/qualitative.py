@@ -60,9 +60,16 @@ def qualitative_strip(result: EvaluationResult, dataset: Dataset,
     ranked = [n for n in result.ranking() if n in boxes][:MAX_TRACKERS]
     styles = tracker_styles(result.ranking())
     rows, cols = len(seqs), frames_per_sequence
+    # row heights follow each sequence's aspect ratio, so frames fill their cells
+    aspects = []
+    for name in seqs:
+        size = dataset[name].image_size
+        aspects.append(min(max(size[1] / size[0], 0.3), 1.0) if size else 0.75)
+    legend_h = 0.5
+    height = sum(3.3 * a for a in aspects) + 0.25 * rows + legend_h
     with plt.rc_context(_RC):
-        fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, 2.3 * rows + 0.6),
-                                 squeeze=False)
+        fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols, height), squeeze=False,
+                                 gridspec_kw={"height_ratios": aspects})
         for r, name in enumerate(seqs):
             seq = dataset[name]
             picks = _frames(len(seq), cols)
@@ -111,7 +118,7 @@ def qualitative_strip(result: EvaluationResult, dataset: Dataset,
         ncol = min(len(labels), 6)
         fig.legend(handles, labels, loc="upper center", ncol=ncol, frameon=False,
                    fontsize=8, bbox_to_anchor=(0.5, 1.0))
-        top = 1 - (0.35 + 0.25 * math.ceil(len(labels) / ncol)) / (2.3 * rows + 0.6)
+        top = 1 - (0.15 + 0.25 * math.ceil(len(labels) / ncol)) / height
         fig.tight_layout(rect=(0, 0, 1, top))
     return fig
 

@@ -1,0 +1,143 @@
+"""Evaluation speed: stt-bench's vectorised OPE against got10k-toolkit on the same files.
+
+    python benchmarks/bench_evaluation.py [--sequences 100] [--trackers 10] [--frames 600]
+
+Writes synthetic result files (got10k layout: ``<tracker>/<seq>.txt`` comma %.3f, plus
+``times/<seq>_time.txt``) into a temporary folder, then times
+
+1. ``stt_bench.evaluation.evaluate`` on the boxes in memory (curves, attributes, the paired
+   bootstrap with 10,000 resamples: everything the table needs);
+2. stt-bench end to end from the files (``evaluate_results``: discovery, reading, checks);
+3. got10k's evaluation of the same files: ``ExperimentOTB.report`` with plotting disabled when
+   got10k imports (it needs ``six``), otherwise the same loop built from got10k's own
+   ``rect_iou`` / ``center_error`` and ``np.loadtxt`` (what ``report`` does per sequence).
+
+Prints the times and the ratio got10k / stt-bench, and checks the got10k-preset AUCs agree.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from stt_bench.datasets.base import Dataset, Sequence
+from stt_bench.evaluation import evaluate
+from stt_bench.report import evaluate_results
+
+
+def make_data(n_seq: int, n_trk: int, n_frames: int, seed: int = 0
+              ) -> tuple[Dataset, dict[str, dict[str, np.ndarray]]]:
+    rng = np.random.default_rng(seed)
+    seqs = []
+    for s in range(n_seq):
+        n = int(rng.integers(int(n_frames * 0.5), int(n_frames * 1.5)))
+        xy = np.cumsum(rng.normal(0, 3, (n, 2)), axis=0) + 300
+        wh = np.clip(np.cumsum(rng.normal(0, 0.5, (n, 2)), axis=0) + 60, 8, None)
+        attrs = tuple(a for a in ("IV", "SV", "OCC", "DEF", "MB") if rng.random() < 0.4)
+        seqs.append(Sequence(f"Seq{s:03d}", [], np.round(np.hstack([xy, wh])),
+                             attributes=attrs))
+    ds = Dataset("bench", seqs, attribute_names={a: a for a in ("IV", "SV", "OCC", "DEF",
+                                                                "MB")})
+    boxes = {f"Tracker{t}": {s.name: np.round(s.ground_truth + rng.normal(0, 4 + 2 * t,
+                                                                          (len(s), 4)), 3)
+                             for s in seqs} for t in range(n_trk)}
+    return ds, boxes
+
+
+def write_got10k(root: Path, boxes: dict[str, dict[str, np.ndarray]]) -> None:
+    for tracker, per_seq in boxes.items():
+        d = root / tracker
+        (d / "times").mkdir(parents=True, exist_ok=True)
+        for seq, b in per_seq.items():
+            np.savetxt(d / f"{seq}.txt", b, fmt="%.3f", delimiter=",")
+            np.savetxt(d / "times" / f"{seq}_time.txt", np.full(len(b), 0.01), fmt="%.8f")
+
+
+def got10k_report(root: Path, ds: Dataset, trackers: list[str]) -> tuple[dict[str, float], str]:
+    """got10k's evaluation of ``root``: success score per tracker, and which code ran."""
+    try:
+        from got10k.experiments.otb import ExperimentOTB
+
+        class _Seqs:  # what ExperimentOTB.report iterates: (img_files, anno) + seq_names
+            seq_names = ds.names()
+
+            def __len__(self) -> int:
+                return len(ds)
+
+            def __iter__(self):  # noqa: ANN204
+                return iter([([], s.ground_truth) for s in ds])
+
+        exp = ExperimentOTB.__new__(ExperimentOTB)
+        exp.dataset, exp.nbins_iou, exp.nbins_ce = _Seqs(), 21, 51
+        exp.result_dir = str(root)
+        exp.report_dir = tempfile.mkdtemp()
+        exp.plot_curves = lambda names: None  # time the evaluation, not matplotlib
+        perf = exp.report(trackers)
+        return {t: perf[t]["overall"]["success_score"] for t in trackers}, "ExperimentOTB.report"
+    except ImportError:
+        from got10k.utils.metrics import center_error, rect_iou
+
+        scores = {}
+        for t in trackers:
+            succ = np.zeros((len(ds), 21))
+            for i, s in enumerate(ds):
+                b = np.loadtxt(root / t / f"{s.name}.txt", delimiter=",")
+                b[0] = s.ground_truth[0]
+                ious = rect_iou(b, s.ground_truth)[:, None]
+                ces = center_error(b, s.ground_truth)[:, None]
+                succ[i] = np.mean(ious > np.linspace(0, 1, 21)[None, :], axis=0)
+                _ = np.mean(ces <= np.arange(51)[None, :], axis=0)
+                times = np.loadtxt(root / t / "times" / f"{s.name}_time.txt")
+                _ = np.mean(1.0 / times[times > 0])
+            scores[t] = float(np.mean(succ.mean(axis=0)))
+        return scores, "got10k metrics + ExperimentOTB.report's loop (six missing)"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sequences", type=int, default=100)
+    ap.add_argument("--trackers", type=int, default=10)
+    ap.add_argument("--frames", type=int, default=600)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    ds, boxes = make_data(args.sequences, args.trackers, args.frames)
+    n_frames = sum(len(s) for s in ds) * args.trackers
+    print(f"{args.sequences} sequences x {args.trackers} trackers, {n_frames} frames in all "
+          f"(cpu count {os.cpu_count()})")
+
+    def best(fn) -> float:  # noqa: ANN001
+        times = []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        return min(times)
+
+    t_mem = best(lambda: evaluate(ds, boxes))
+    print(f"stt-bench evaluate (in memory, incl. attributes + bootstrap): {t_mem:8.3f} s")
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp) / "OTB2015"
+        write_got10k(root, boxes)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            t_files = best(lambda: evaluate_results(ds, Path(tmp), preset="got10k"))
+            ours = evaluate_results(ds, Path(tmp), preset="got10k")[0]
+        print(f"stt-bench from the files (discover + read + evaluate):    {t_files:8.3f} s")
+        t0 = time.perf_counter()
+        theirs, how = got10k_report(root, ds, list(boxes))
+        t_g = time.perf_counter() - t0
+        print(f"got10k on the same files ({how}): {t_g:8.3f} s")
+    diff = max(abs(ours.trackers[t].overall.success_auc - theirs[t]) for t in theirs)
+    print(f"ratio got10k / stt-bench: {t_g / t_files:.1f}x from files, "
+          f"{t_g / t_mem:.1f}x vs in-memory evaluate")
+    print(f"max |AUC(stt-bench got10k preset) - AUC(got10k)| = {diff:.2e}")
+
+
+if __name__ == "__main__":
+    main()

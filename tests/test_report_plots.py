@@ -1,0 +1,88 @@
+"""Plots, the qualitative strip and index.html: files written, titles, legends, many trackers."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stt_bench.datasets.base import Dataset, Sequence
+from stt_bench.evaluation import evaluate
+from stt_bench.report import run_report
+from stt_bench.report.plots import precision_plot, success_plot, tracker_styles
+from stt_bench.results import ResultStore
+
+cv2 = pytest.importorskip("cv2")
+
+
+def _dataset(tmp_path: Path, with_images: bool) -> Dataset:
+    seqs = []
+    for i in range(3):
+        n = 8
+        gt = np.column_stack([np.arange(n) * 3.0 + 10, np.full(n, 15.0), np.full(n, 24.0),
+                              np.full(n, 18.0)])
+        frames = []
+        if with_images:
+            for f in range(n):
+                img = np.full((80, 120, 3), 40 * i, np.uint8)
+                p = tmp_path / "img" / f"s{i}_{f:04d}.png"
+                p.parent.mkdir(parents=True, exist_ok=True)
+                cv2.imwrite(str(p), img)
+                frames.append(p)
+        seqs.append(Sequence(f"S{i}", frames, gt, attributes=("IV", "OCC")[: 1 + i % 2]))
+    return Dataset("toy", seqs, attribute_names={"IV": "Illumination Variation",
+                                                 "OCC": "Occlusion"},
+                   subsets={"pair": ["S0", "S1"]})
+
+
+def test_report_writes_every_plot_as_png_and_pdf(tmp_path: Path) -> None:
+    ds = _dataset(tmp_path, with_images=True)
+    store = ResultStore(tmp_path / "results")
+    for k, name in enumerate(("A", "B")):
+        for s in ds:
+            store.write_sequence("toy", name, s.name, s.ground_truth + [2.0 * k, 1, 0, 0],
+                                 np.full(len(s), 0.01))
+    out = tmp_path / "report"
+    assert run_report(ds, store.root, out=out, stream=io.StringIO(), log=io.StringIO()) == 0
+    for stem in ("success", "precision", "attributes_success", "attributes_precision",
+                 "subset_pair", "qualitative"):
+        for ext in ("png", "pdf"):
+            path = out / f"{stem}.{ext}"
+            assert path.is_file() and path.stat().st_size > 1000, path
+    html = (out / "index.html").read_text()
+    for stem in ("success", "precision", "attributes_success", "subset_pair", "qualitative"):
+        assert f'src="{stem}.png"' in html
+    assert 'href="success.pdf"' in html and 'href="table.csv"' in html
+
+
+def test_titles_and_sorted_legends_with_many_trackers(tmp_path: Path) -> None:
+    ds = _dataset(tmp_path, with_images=False)
+    boxes = {f"T{k:02d}": {s.name: s.ground_truth + [k * 0.7, 0, 0, 0] for s in ds}
+             for k in range(25)}
+    r = evaluate(ds, boxes)
+    ax = success_plot(r)
+    assert ax.get_title() == "Success plots of OPE"
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert len(labels) == 25 and labels[0].startswith("T00 [")
+    scores = [float(lab.split("[")[1].rstrip("]")) for lab in labels]
+    assert scores == sorted(scores, reverse=True)
+    ax = precision_plot(r, group=("attributes", "OCC"))
+    assert ax.get_title() == "Precision plots of OPE - Occlusion (1)"
+    ax = success_plot(r, group=("attributes", "IV"))
+    assert ax.get_title() == "Success plots of OPE - Illumination Variation (3)"
+    styles = tracker_styles(r.ranking())
+    pairs = {(tuple(v["color"]), v["linestyle"]) for v in styles.values()}
+    assert len(pairs) == 25  # every tracker distinguishable
+    assert not any(ax.figure.get_axes()[0].texts)  # no LaTeX-dependent text objects
+
+
+def test_annotation_only_dataset_has_no_qualitative_strip(tmp_path: Path) -> None:
+    ds = _dataset(tmp_path, with_images=False)
+    store = ResultStore(tmp_path / "results")
+    for s in ds:
+        store.write_sequence("toy", "A", s.name, s.ground_truth, np.full(len(s), 0.01))
+    out = tmp_path / "report"
+    run_report(ds, store.root, out=out, stream=io.StringIO(), log=io.StringIO())
+    assert (out / "success.png").is_file() and not (out / "qualitative.png").exists()

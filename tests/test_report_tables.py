@@ -1,0 +1,163 @@
+"""run_report on a results folder in our layout: tables, flags, warnings, exit status."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stt_bench.datasets.base import Dataset, Sequence
+from stt_bench.report import run_report
+from stt_bench.report.tables import format_table, table_json
+from stt_bench.results import ResultFileError, ResultStore
+
+
+def _dataset(n_seq: int = 4) -> Dataset:
+    seqs = []
+    for i in range(n_seq):
+        n = 15 + i
+        gt = np.column_stack([np.arange(n) * 2.0 + 5, np.full(n, 8.0), np.full(n, 20.0),
+                              np.full(n, 25.0)])
+        seqs.append(Sequence(f"Seq{i}", [], gt, attributes=("IV",) if i % 2 else ("SV",)))
+    return Dataset("toy", seqs, precision_threshold=20.0,
+                   attribute_names={"IV": "Illumination Variation", "SV": "Scale Variation"})
+
+
+def _write(store: ResultStore, ds: Dataset, tracker: str, offset: float,
+           skip: tuple[str, ...] = (), fail: tuple[str, ...] = ()) -> None:
+    for s in ds:
+        if s.name in skip:
+            continue
+        if s.name in fail:
+            store.write_error(ds.name, tracker, s.name, "Traceback: boom\n")
+            continue
+        boxes = s.ground_truth + [offset, 0, 0, 0]
+        store.write_sequence(ds.name, tracker, s.name, boxes, np.full(len(s), 0.01))
+
+
+@pytest.fixture
+def results(tmp_path: Path) -> tuple[Dataset, Path]:
+    ds = _dataset()
+    store = ResultStore(tmp_path / "results")
+    _write(store, ds, "Good", 1.0)
+    _write(store, ds, "Bad", 9.0, skip=("Seq3",))
+    return ds, store.root
+
+
+def test_json_schema_is_exactly_the_stable_one(results: tuple[Dataset, Path]) -> None:
+    ds, root = results
+    out = io.StringIO()
+    log = io.StringIO()
+    rc = run_report(ds, root, fmt="json", stream=out, log=log, plots=False)
+    assert rc == 0
+    doc = json.loads(out.getvalue())  # only JSON on the stream
+    assert set(doc) == {"dataset", "preset", "precision_threshold", "trackers"}
+    assert doc["dataset"] == "toy" and doc["preset"] == "otb"
+    assert doc["precision_threshold"] == 20.0
+    assert list(doc["trackers"]) == ["Good", "Bad"]
+    good = doc["trackers"]["Good"]
+    assert set(good) == {"success_auc", "precision", "norm_precision", "op50", "fps",
+                         "n_sequences", "missing", "failed", "sequences"}
+    assert set(good["sequences"]["Seq0"]) == {"success_auc", "precision", "fps"}
+    assert 0 <= good["success_auc"] <= 1 and good["precision"] == 1.0
+    assert good["fps"] == pytest.approx(100.0)
+    bad = doc["trackers"]["Bad"]
+    assert bad["n_sequences"] == 3 and bad["missing"] == ["Seq3"] and bad["failed"] == []
+    assert "Bad: missing results for 1 of 4 sequences: Seq3" in log.getvalue()
+
+
+def test_markdown_flags_incomplete_trackers_and_states_preset(results) -> None:
+    ds, root = results
+    out = io.StringIO()
+    run_report(ds, root, stream=out, log=io.StringIO(), plots=False, preset="pysot",
+               precision_threshold=25)
+    md = out.getvalue()
+    assert "preset `pysot`, precision at 25 px" in md
+    assert "| Bad* |" in md and "| Good |" in md
+    assert "* Bad: scored over 3 of 4 sequences; 1 missing (Seq3)" in md
+    assert "Precision@25px (%)" in md
+    assert "best" in md and "[" in md  # the bootstrap column
+
+
+def test_failed_sequences_give_status_1(tmp_path: Path) -> None:
+    ds = _dataset()
+    store = ResultStore(tmp_path / "r")
+    _write(store, ds, "Crashy", 2.0, fail=("Seq1",))
+    out, log = io.StringIO(), io.StringIO()
+    assert run_report(ds, store.root, stream=out, log=log, plots=False) == 1
+    doc = table_json(_result(ds, store.root))
+    assert doc["trackers"]["Crashy"]["failed"] == ["Seq1"]
+    assert doc["trackers"]["Crashy"]["missing"] == []
+    assert "failed on 1 sequence(s)" in log.getvalue()
+
+
+def _result(ds: Dataset, root: Path):
+    from stt_bench.report import evaluate_results
+
+    return evaluate_results(ds, root)[0]
+
+
+def test_short_file_is_padded_with_a_warning_naming_it(tmp_path: Path) -> None:
+    ds = _dataset(2)
+    store = ResultStore(tmp_path / "r")
+    _write(store, ds, "T", 0.0)
+    path = store.boxes_path("toy", "T", "Seq1")
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines[:-2]) + "\n")
+    log = io.StringIO()
+    out = io.StringIO()
+    assert run_report(ds, store.root, stream=out, log=log, plots=False) == 0
+    assert f"warning: {path}: 14 boxes for 16 ground-truth rows; padded" in log.getvalue()
+    assert "short result padded (OTB rule) on Seq1" in out.getvalue()
+
+
+def test_longer_file_is_an_error_naming_it(tmp_path: Path) -> None:
+    ds = _dataset(2)
+    store = ResultStore(tmp_path / "r")
+    _write(store, ds, "T", 0.0)
+    path = store.boxes_path("toy", "T", "Seq0")
+    path.write_text(path.read_text() + "1,2,3,4\n")
+    with pytest.raises(ResultFileError, match=r"Seq0\.txt: 16 boxes but sequence 'Seq0' has 15"):
+        run_report(ds, store.root, stream=io.StringIO(), log=io.StringIO(), plots=False)
+
+
+def test_nothing_found(tmp_path: Path) -> None:
+    (tmp_path / "empty").mkdir()
+    log = io.StringIO()
+    assert run_report(_dataset(), tmp_path / "empty", stream=io.StringIO(), log=log) == 1
+    assert "no results for dataset 'toy'" in log.getvalue()
+
+
+def test_unknown_tracker_lists_those_found(results) -> None:
+    ds, root = results
+    with pytest.raises(ValueError, match=r"no results for tracker\(s\) Nope .*found: Bad, Good"):
+        run_report(ds, root, trackers=["Nope"], stream=io.StringIO(), plots=False)
+
+
+def test_csv_and_latex(results) -> None:
+    ds, root = results
+    r = _result(ds, root)
+    rows = list(csv.DictReader(io.StringIO(format_table(r, "csv"))))
+    assert [row["tracker"] for row in rows] == ["Good", "Bad"]
+    assert rows[1]["complete"] == "0" and rows[1]["n_sequences"] == "3"
+    assert all(row["preset"] == "otb" and row["precision_threshold_px"] == "20" for row in rows)
+    assert float(rows[0]["precision_pct"]) == 100.0
+    tex = format_table(r, "latex")
+    assert r"\begin{tabular}" in tex and r"Bad$^{*}$" in tex
+    assert "preset otb, precision at 20 px" in tex
+    assert r"\textbf{" in tex
+
+
+def test_writes_all_tables_and_index_without_plots(results, tmp_path: Path) -> None:
+    ds, root = results
+    out = tmp_path / "report"
+    run_report(ds, root, out=out, stream=io.StringIO(), log=io.StringIO(), plots=False)
+    for name in ("table.md", "table.csv", "table.tex", "table.json", "index.html"):
+        assert (out / name).is_file(), name
+    assert json.loads((out / "table.json").read_text())["dataset"] == "toy"
+    html = (out / "index.html").read_text()
+    assert "Bad*" in html and "precision at 20 px" in html
