@@ -67,7 +67,10 @@ class Preset:
     invalid frame (-1: a hit, as OTB; inf: a miss, as pytracking). ``iou_form``: "plus_one"
     (MATLAB's +1-pixel form), "eps" (continuous, union + eps, got10k), "plain" (continuous,
     pysot). ``pad``: how a short result file is completed (NaN rows repair to the last box in
-    OTB; pytracking pads zeros after its repair step).
+    OTB; pytracking pads zeros after its repair step). ``repair_before_force``: the repair
+    runs on the tracker's own boxes and frame 1 is replaced afterwards (the order of
+    ``calcSeqErrRobust.m`` and pytracking; it matters only when frame 2 is bad and the saved
+    frame 1 is not the ground truth).
     """
 
     name: str
@@ -91,6 +94,8 @@ PRESETS: dict[str, Preset] = {
                     "GT valid iff all 4 > 0 (invalid: success miss, precision hit)",
         force_first=True, repair="otb", reject=False, iou_valid="all4", center_valid="all4",
         invalid_center=-1.0, iou_form="plus_one", success_thresholds=matlab_colon(0, 0.05, 1),
+        # calcSeqErrRobust.m repairs first, then sets rectMat(1,:) = rect_anno(1,:)
+        repair_before_force=True,
     ),
     "got10k": Preset(
         name="got10k",

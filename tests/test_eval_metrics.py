@@ -208,3 +208,13 @@ def test_fps_is_the_mean_over_sequences() -> None:
                  fps={"t": {"a": 10.0, "b": 30.0}})
     assert r.trackers["t"].fps == 20.0
     assert math.isnan(evaluate(ds, {"t": {"a": _track(3)}}).trackers["t"].fps)
+
+
+def test_otb_repairs_before_forcing_frame_1_like_calcseqerrrobust() -> None:
+    gt = _track(3)
+    pred = gt.copy()
+    pred[0] = [90, 90, 10, 10]  # the tracker saved another first box
+    pred[1] = np.nan
+    fixed = prepare_boxes(pred, gt, "otb")
+    np.testing.assert_array_equal(fixed[0], gt[0])  # frame 1 scored as the GT
+    np.testing.assert_array_equal(fixed[1], [90, 90, 10, 10])  # repaired from the saved box
