@@ -1,4 +1,4 @@
-"""stt-bench plugin: registers our DSST tracker."""
+"""stt-bench plugin: registers our DSST and fDSST trackers."""
 
 from __future__ import annotations
 
@@ -6,8 +6,10 @@ import stt_bench
 from stt_bench.tracker import TrackerSpec
 from stt_dsst import __version__
 from stt_dsst.dsst import DSSTTracker
+from stt_dsst.fdsst import FDSSTTracker
 
 
 @stt_bench.hookimpl
 def stt_bench_trackers() -> list[TrackerSpec]:
-    return [TrackerSpec.from_class(DSSTTracker, version=__version__)]
+    return [TrackerSpec.from_class(DSSTTracker, version=__version__),
+            TrackerSpec.from_class(FDSSTTracker, version=__version__)]
