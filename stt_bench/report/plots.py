@@ -153,7 +153,10 @@ def attribute_grid(result: EvaluationResult, kind: str = "success",
     cols = min(4, len(groups))
     rows = int(math.ceil(len(groups) / cols))
     with plt.rc_context(_RC):
-        fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.2 * rows), squeeze=False)
+        n_trk = len(result.trackers)
+        legend_h = (0.17 * math.ceil(n_trk / 6) + 0.2) if n_trk > 12 else 0.0
+        fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.2 * rows + legend_h),
+                                 squeeze=False)
         for ax, group in zip(axes.flat, groups, strict=False):
             plot(result, ax=ax, group=group, styles=styles, legend=False)
             # each panel ranks its own trackers: a compact in-panel legend with its scores
@@ -166,15 +169,19 @@ def attribute_grid(result: EvaluationResult, kind: str = "success",
             ax.yaxis.label.set_fontsize(8)
         for ax in list(axes.flat)[len(groups):]:
             ax.axis("off")
+        bottom = 0.0
         if len(result.trackers) > 12:  # too many for in-panel legends: one shared legend
-            handles = [plt.Line2D([], [], **styles[n]) for n in result.ranking()]
-            fig.legend(handles, result.ranking(), loc="lower center",
-                       ncol=min(6, len(handles)), fontsize=7, frameon=False,
-                       bbox_to_anchor=(0.5, -0.02 - 0.02 * (len(handles) // 6)))
+            ranked = result.ranking()
+            handles = [plt.Line2D([], [], **styles[n]) for n in ranked]
+            ncol = min(6, len(handles))
+            legend_rows = int(math.ceil(len(handles) / ncol))
+            bottom = (0.17 * legend_rows + 0.2) / fig.get_figheight()
+            fig.legend(handles, ranked, loc="lower center", ncol=ncol, fontsize=7,
+                       frameon=False, bbox_to_anchor=(0.5, 0.0))
         fig.suptitle(f"{result.dataset}: {kind} per attribute (preset {result.preset}"
                      + (f", precision at {result.precision_threshold:g} px" if kind != "success"
                         else "") + ")", fontsize=10)
-        fig.tight_layout()
+        fig.tight_layout(rect=(0, bottom, 1, 1))
     return fig
 
 
