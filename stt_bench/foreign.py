@@ -293,6 +293,8 @@ def find_results(dataset: Dataset, results_dir: Path, trackers: list[str] | None
             found.setdefault(tname, tr)
         if d == root:
             continue
+        if (d / "run.json").is_file():
+            continue  # stt-bench results of another dataset (same sequence names, other GT)
         tr = _tracker_from_dir(d, d.name, "auto", names, dataset)
         if tr is None:
             continue

@@ -122,3 +122,12 @@ def test_mat_errors_name_the_file(tmp_path: Path) -> None:
     bad.write_bytes(b"not a mat file")
     with pytest.raises(ResultFileError, match=r"x\.mat: not a readable MATLAB file"):
         read_mat_result(bad)
+
+
+def test_our_results_for_another_dataset_are_not_taken(tmp_path: Path) -> None:
+    ds = _dataset()
+    _txt(tmp_path / "otb" / "KCF" / "Basketball.txt", ds["Basketball"].ground_truth)
+    other = tmp_path / "otb-sample" / "CSRT"
+    _txt(other / "Basketball.txt", ds["Basketball"].ground_truth[:5])
+    (other / "run.json").write_text("{}")
+    assert sorted(find_results(ds, tmp_path)) == ["KCF"]
