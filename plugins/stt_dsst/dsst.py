@@ -29,14 +29,21 @@ import numpy as np
 from stt_bench.tracker import Tracker
 from stt_dsst.features import Sampler, fhog, gaussian_label, grey_cells, hann, rfft2
 
-__all__ = ["DSSTParams", "DSSTTracker", "to_grey"]
+__all__ = ["DSSTParams", "DSSTTracker", "as_unit", "frame_sampler"]
 
 
-def to_grey(image: np.ndarray) -> np.ndarray:
-    """RGB uint8 (or already grey) -> float32 grey in [0, 1]."""
-    if image.ndim == 3:
+def frame_sampler(image: np.ndarray, colour: bool) -> Sampler:
+    """A Sampler over the RGB uint8 frame, or over its grey version (converted once)."""
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError(f"expected an H x W x 3 RGB image, got shape {image.shape}")
+    if not colour:
         image = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY)
-    return image.astype(np.float32) * np.float32(1.0 / 255.0)
+    return Sampler(image)
+
+
+def as_unit(patch: np.ndarray) -> np.ndarray:
+    """A sampled uint8 patch (or batch) as float32 in [0, 1]."""
+    return patch.astype(np.float32) * np.float32(1.0 / 255.0)
 
 
 def _peak(response: np.ndarray, subpixel: bool) -> tuple[float, float, float]:
@@ -81,6 +88,9 @@ class DSSTParams:
     translation_model_max_area: float = 2500.0
     cell_size: int = 1  # FHOG cell of the translation features (DSST uses 1)
     subpixel: bool = True  # parabolic refinement of the translation peak
+    #: HOG from the strongest of the R, G, B gradients (the reference code's FHOG on colour
+    #: patches); False: HOG of the grey image.
+    colour_hog: bool = True
 
     def __post_init__(self) -> None:
         problems = []
@@ -153,34 +163,37 @@ class DSSTTracker(Tracker):
 
     # --- features -----------------------------------------------------------------------
 
-    def _translation_sample(self, grey: Sampler, pos: np.ndarray, scale: float
+    def _translation_sample(self, frames: Sampler, pos: np.ndarray, scale: float
                             ) -> np.ndarray:
         """Half-spectrum FFT (C x hc x wc//2+1) of the windowed translation features."""
         c = self.params.cell_size
         region = self.window_px / self.resize * scale  # frame pixels
         w, h = (int(v) for v in self.window_px)
-        patch = grey.sample(pos[0], pos[1], region[0], region[1], w, h)
-        feats = np.concatenate([fhog(patch, c, texture=False)[0], grey_cells(patch, c)[0]])
+        colour = self.params.colour_hog
+        patch = as_unit(frames.sample(pos[0], pos[1], region[0], region[1], w, h))
+        feats = np.concatenate([fhog(patch, c, texture=False, colour=colour)[0],
+                                grey_cells(patch, c, colour=colour)[0]])
         feats *= self.cos_window
         return rfft2(feats)
 
-    def _scale_sample(self, grey: Sampler, pos: np.ndarray, scale: float) -> np.ndarray:
+    def _scale_sample(self, frames: Sampler, pos: np.ndarray, scale: float) -> np.ndarray:
         """FFT over scales (S x D) of the windowed, flattened scale descriptors."""
         w, h = (int(v) for v in self.scale_model)
         sizes = self.base_sz[None, :] * (scale * self.scale_factors)[:, None]
-        patches = np.stack([grey.sample(pos[0], pos[1], sw, sh, w, h)
-                            for sw, sh in sizes])
-        desc = fhog(patches, self.params.scale_cell_size).reshape(len(sizes), -1)
+        patches = as_unit(np.stack([frames.sample(pos[0], pos[1], sw, sh, w, h)
+                                    for sw, sh in sizes]))
+        desc = fhog(patches, self.params.scale_cell_size, colour=self.params.colour_hog)
+        desc = desc.reshape(len(sizes), -1)
         return np.fft.fft(desc * self.scale_window, axis=0)
 
     # --- learning -----------------------------------------------------------------------
 
-    def _learn(self, grey: Sampler, first: bool) -> None:
+    def _learn(self, frames: Sampler, first: bool) -> None:
         eta = 1.0 if first else self.params.learning_rate
-        xf = self._translation_sample(grey, self.pos, self.scale)
+        xf = self._translation_sample(frames, self.pos, self.scale)
         num = np.conj(self.yf)[None] * xf
         den = (xf.real**2 + xf.imag**2).sum(axis=0)
-        sf = self._scale_sample(grey, self.pos, self.scale)
+        sf = self._scale_sample(frames, self.pos, self.scale)
         s_num = np.conj(self.ysf)[:, None] * sf
         s_den = (sf.real**2 + sf.imag**2).sum(axis=1)
         if first:
@@ -202,12 +215,12 @@ class DSSTTracker(Tracker):
         self._setup(image.shape, box)
         self.pos = box[:2] + box[2:] / 2.0
         self.scale = 1.0
-        self._learn(Sampler(to_grey(image)), first=True)
+        self._learn(frame_sampler(image, self.params.colour_hog), first=True)
 
-    def _locate(self, grey: Sampler) -> float:
+    def _locate(self, frames: Sampler) -> float:
         """Move self.pos to the translation-response peak; return the peak value."""
         p = self.params
-        zf = self._translation_sample(grey, self.pos, self.scale)
+        zf = self._translation_sample(frames, self.pos, self.scale)
         hc, wc = self.cos_window.shape
         resp = np.fft.irfft2((np.conj(self.num) * zf).sum(axis=0) / (self.den + p.lambda_),
                              s=(hc, wc))
@@ -215,22 +228,22 @@ class DSSTTracker(Tracker):
         step = p.cell_size / self.resize * self.scale  # frame pixels per response cell
         self.pos = self.pos + np.array([col - wc // 2, row - hc // 2]) * step
         # keep the centre on the frame: beyond it there is nothing but replicated border
-        self.pos = np.clip(self.pos, 0.0, np.array(grey.levels[0].shape[1::-1], np.float64))
+        self.pos = np.clip(self.pos, 0.0, np.array(frames.levels[0].shape[1::-1], np.float64))
         return value
 
-    def _rescale(self, grey: Sampler) -> None:
+    def _rescale(self, frames: Sampler) -> None:
         p = self.params
-        sf = self._scale_sample(grey, self.pos, self.scale)
+        sf = self._scale_sample(frames, self.pos, self.scale)
         resp = np.fft.ifft((np.conj(self.s_num) * sf).sum(axis=1) / (self.s_den + p.lambda_))
         best = int(np.argmax(resp.real))
         self.scale = float(np.clip(self.scale * self.scale_factors[best],
                                    self.min_scale, self.max_scale))
 
     def update(self, image: np.ndarray) -> tuple[np.ndarray, float]:
-        grey = Sampler(to_grey(image))
-        peak = self._locate(grey)
-        self._rescale(grey)
-        self._learn(grey, first=False)
+        frames = frame_sampler(image, self.params.colour_hog)
+        peak = self._locate(frames)
+        self._rescale(frames)
+        self._learn(frames, first=False)
         return self.box(), float(np.clip(peak, 0.0, 1.0))
 
     def box(self) -> np.ndarray:

@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 
 from stt_bench.tracker import Tracker
-from stt_dsst.dsst import _peak, to_grey
+from stt_dsst.dsst import _peak, as_unit, frame_sampler
 from stt_dsst.features import Sampler, fhog, gaussian_label, grey_cells, hann, rfft2
 
 __all__ = ["FDSSTParams", "FDSSTTracker"]
@@ -101,6 +101,7 @@ class FDSSTParams:
     scale_sigma_factor: float = 1.0 / 16.0  # label sigma = this x interp scales, in steps
     scale_model_max_area: float = 512.0
     scale_cell_size: int = 4
+    colour_hog: bool = True  # HOG from the strongest colour gradient (False: grey HOG)
 
     def __post_init__(self) -> None:
         problems = []
@@ -171,14 +172,16 @@ class FDSSTTracker(Tracker):
 
     # --- features -----------------------------------------------------------------------
 
-    def _translation_features(self, grey: Sampler, pos: np.ndarray, scale: float
+    def _translation_features(self, frames: Sampler, pos: np.ndarray, scale: float
                               ) -> np.ndarray:
         """Uncompressed, unwindowed features, C x (hc * wc)."""
         c = self.params.cell_size
         region = self.window_px / self.resize * scale
         w, h = (int(v) for v in self.window_px)
-        patch = grey.sample(pos[0], pos[1], region[0], region[1], w, h)
-        feats = np.concatenate([fhog(patch, c)[0], grey_cells(patch, c)[0]])
+        colour = self.params.colour_hog
+        patch = as_unit(frames.sample(pos[0], pos[1], region[0], region[1], w, h))
+        feats = np.concatenate([fhog(patch, c, colour=colour)[0],
+                                grey_cells(patch, c, colour=colour)[0]])
         return feats.reshape(feats.shape[0], -1)
 
     def _project(self, feats: np.ndarray) -> np.ndarray:
@@ -188,12 +191,14 @@ class FDSSTTracker(Tracker):
         proj *= self.cos_window
         return rfft2(proj)
 
-    def _scale_features(self, grey: Sampler, pos: np.ndarray, scale: float) -> np.ndarray:
+    def _scale_features(self, frames: Sampler, pos: np.ndarray, scale: float) -> np.ndarray:
         """Scale descriptors, D x S (one column per sampled scale)."""
         w, h = (int(v) for v in self.scale_model)
         sizes = self.base_sz[None, :] * (scale * self.sample_factors)[:, None]
-        patches = np.stack([grey.sample(pos[0], pos[1], sw, sh, w, h) for sw, sh in sizes])
-        return fhog(patches, self.params.scale_cell_size).reshape(len(sizes), -1).T
+        patches = as_unit(np.stack([frames.sample(pos[0], pos[1], sw, sh, w, h)
+                                    for sw, sh in sizes]))
+        desc = fhog(patches, self.params.scale_cell_size, colour=self.params.colour_hog)
+        return desc.reshape(len(sizes), -1).T
 
     def _scale_project(self, feats: np.ndarray) -> np.ndarray:
         return np.fft.fft(_mm(self.scale_basis, feats, cv2.GEMM_1_T) * self.scale_window[None, :],
@@ -201,11 +206,11 @@ class FDSSTTracker(Tracker):
 
     # --- learning -----------------------------------------------------------------------
 
-    def _learn(self, grey: Sampler, first: bool) -> None:
+    def _learn(self, frames: Sampler, first: bool) -> None:
         p = self.params
         eta = 1.0 if first else p.learning_rate
-        x = self._translation_features(grey, self.pos, self.scale)
-        s = self._scale_features(grey, self.pos, self.scale)
+        x = self._translation_features(frames, self.pos, self.scale)
+        s = self._scale_features(frames, self.pos, self.scale)
         if first:
             self.template, self.s_template = x, s
         else:
@@ -240,11 +245,11 @@ class FDSSTTracker(Tracker):
         self._setup(image.shape, box)
         self.pos = box[:2] + box[2:] / 2.0
         self.scale = 1.0
-        self._learn(Sampler(to_grey(image)), first=True)
+        self._learn(frame_sampler(image, self.params.colour_hog), first=True)
 
-    def _locate(self, grey: Sampler) -> float:
+    def _locate(self, frames: Sampler) -> float:
         p = self.params
-        zf = self._project(self._translation_features(grey, self.pos, self.scale))
+        zf = self._project(self._translation_features(frames, self.pos, self.scale))
         hc, wc = self.cos_window.shape
         resp_f = (np.conj(self.num) * zf).sum(axis=0) / (self.den + p.lambda_)
         c = p.cell_size
@@ -252,12 +257,12 @@ class FDSSTTracker(Tracker):
         row, col, value = _peak(resp, True)
         step = self.scale / self.resize  # frame pixels per model pixel
         self.pos = self.pos + np.array([col - (wc // 2) * c, row - (hc // 2) * c]) * step
-        self.pos = np.clip(self.pos, 0.0, np.array(grey.levels[0].shape[1::-1], np.float64))
+        self.pos = np.clip(self.pos, 0.0, np.array(frames.levels[0].shape[1::-1], np.float64))
         return value
 
-    def _rescale(self, grey: Sampler) -> None:
+    def _rescale(self, frames: Sampler) -> None:
         p = self.params
-        sf = self._scale_project(self._scale_features(grey, self.pos, self.scale))
+        sf = self._scale_project(self._scale_features(frames, self.pos, self.scale))
         resp_f = (np.conj(self.s_num) * sf).sum(axis=0) / (self.s_den + p.lambda_)
         resp = _upsample_1d(resp_f, p.number_of_interp_scales)
         best = int(np.argmax(resp))
@@ -265,10 +270,10 @@ class FDSSTTracker(Tracker):
                                    self.min_scale, self.max_scale))
 
     def update(self, image: np.ndarray) -> tuple[np.ndarray, float]:
-        grey = Sampler(to_grey(image))
-        peak = self._locate(grey)
-        self._rescale(grey)
-        self._learn(grey, first=False)
+        frames = frame_sampler(image, self.params.colour_hog)
+        peak = self._locate(frames)
+        self._rescale(frames)
+        self._learn(frames, first=False)
         return self.box(), float(np.clip(peak, 0.0, 1.0))
 
     def box(self) -> np.ndarray:

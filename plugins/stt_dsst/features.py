@@ -45,7 +45,9 @@ class Sampler:
     """
 
     def __init__(self, image: np.ndarray) -> None:
-        self.levels = [np.ascontiguousarray(image, dtype=np.float32)]
+        # uint8 is sampled as uint8 (as the reference code resizes uint8 patches): no per-frame
+        # conversion of the whole frame; callers convert the small patches.
+        self.levels = [np.ascontiguousarray(image)]
 
     def _level(self, n: int) -> tuple[np.ndarray, int]:
         """Pyramid level n (or the smallest there is) and its number."""
@@ -87,17 +89,20 @@ def _cell_mean(x: np.ndarray, cell: int) -> np.ndarray:
     return out
 
 
-def fhog(patches: np.ndarray, cell: int = 4, texture: bool = True) -> np.ndarray:
-    """FHOG of a batch of grey patches (N x H x W float32) -> N x C x H/cell x W/cell.
+def fhog(patches: np.ndarray, cell: int = 4, texture: bool = True, colour: bool = False
+         ) -> np.ndarray:
+    """FHOG of a batch of patches -> N x C x H/cell x W/cell float32.
 
-    C = 31 (18 sensitive + 9 insensitive + 4 texture) or 27 with ``texture=False``.
+    ``patches``: N x H x W grey, or with ``colour`` N x H x W x 3 (then each pixel takes the
+    gradient of the channel where it is strongest, as Felzenszwalb et al. do). Values in
+    [0, 1]. C = 31 (18 sensitive + 9 insensitive + 4 texture) or 27 with ``texture=False``.
     H and W are cut down to whole cells. Channels come first so that every elementwise
     operation below runs over long contiguous rows (and the FFT takes channels as they are).
     """
     x = np.asarray(patches, dtype=np.float32)
-    if x.ndim == 2:
+    if x.ndim == (3 if colour else 2):
         x = x[None]
-    n, h, w = x.shape
+    n, h, w = x.shape[:3]
     hc, wc = h // cell, w // cell
     if hc < 1 or wc < 1:
         raise ValueError(f"fhog: patch {h}x{w} is smaller than one {cell}x{cell} cell")
@@ -105,7 +110,14 @@ def fhog(patches: np.ndarray, cell: int = 4, texture: bool = True) -> np.ndarray
     h, w = hc * cell, wc * cell
     # Central differences, one-sided at the border (np.gradient), on the whole batch at once.
     gy, gx = np.gradient(x, axis=(1, 2))
-    mag = np.sqrt(gx * gx + gy * gy)
+    if colour:
+        energy = gx * gx + gy * gy
+        best = energy.argmax(axis=-1)[..., None]
+        gx = np.take_along_axis(gx, best, axis=-1)[..., 0]
+        gy = np.take_along_axis(gy, best, axis=-1)[..., 0]
+        mag = np.sqrt(np.take_along_axis(energy, best, axis=-1)[..., 0])
+    else:
+        mag = np.sqrt(gx * gx + gy * gy)
     pos = np.arctan2(gy, gx) * np.float32(_ORIENT / (2.0 * np.pi))
     pos %= _ORIENT  # fractional bin in [0, 18)
     lower = pos.astype(np.intp)  # floor: pos >= 0
@@ -152,9 +164,15 @@ def fhog(patches: np.ndarray, cell: int = 4, texture: bool = True) -> np.ndarray
     return out
 
 
-def grey_cells(patches: np.ndarray, cell: int) -> np.ndarray:
-    """Mean grey value per cell, centred on zero: N x 1 x H/cell x W/cell (input in [0, 1])."""
+_GREY = np.array([0.299, 0.587, 0.114], np.float32)  # ITU-R BT.601, as rgb2gray / cv2
+
+
+def grey_cells(patches: np.ndarray, cell: int, colour: bool = False) -> np.ndarray:
+    """Mean grey value per cell, centred on zero: N x 1 x H/cell x W/cell (input in [0, 1];
+    N x H x W, or N x H x W x 3 RGB with ``colour``)."""
     x = np.asarray(patches, dtype=np.float32)
+    if colour:
+        x = x @ _GREY
     if x.ndim == 2:
         x = x[None]
     n, h, w = x.shape
