@@ -1,7 +1,11 @@
 """Does a synthetic preset discriminate trackers? Success AUC of constant-box, KCF and CSRT.
 
     python benchmarks/synth_discrimination.py stt-synth [--split test] [--max-frames N]
-        [--sequences a,b] [--scale 0.5]
+        [--sequences a,b] [--scale 0.5] [--in-memory]
+
+``--in-memory`` renders each sequence of the split into JPEG bytes in memory (the same bytes
+the cache would hold) instead of generating the whole preset into the cache: the way to
+measure stt-synth-full's test split without writing its 22,591 frames.
 
 Frame 1 is the ground truth (OTB one-pass); AUC = mean over 21 IoU thresholds 0, 0.05 .. 1 of
 the fraction of frames with IoU > t. ``--scale`` runs the OpenCV trackers on downscaled frames
@@ -19,6 +23,35 @@ import numpy as np
 from stt_bench.boxes import iou
 from stt_bench.datasets.base import Sequence
 from stt_bench.datasets.synthetic.cache import ensure_preset, load_generated
+from stt_bench.datasets.synthetic.presets import get_preset
+from stt_bench.datasets.synthetic.render import encode_jpeg, render_sequence_detailed
+
+
+class _MemorySequence:
+    """Just what run() needs: frames (JPEG bytes), ground truth, name, attributes."""
+
+    def __init__(self, name: str, jpegs: list[bytes], gt: np.ndarray,
+                 attributes: tuple[str, ...]) -> None:
+        self.name, self.jpegs, self.ground_truth, self.attributes = name, jpegs, gt, attributes
+
+    def __len__(self) -> int:
+        return len(self.ground_truth)
+
+    def read(self, i: int) -> np.ndarray:
+        return cv2.imdecode(np.frombuffer(self.jpegs[i], np.uint8), cv2.IMREAD_COLOR)
+
+
+def _in_memory(preset: str, split: str, names: list[str]):  # noqa: ANN202 - a generator
+    for plan in get_preset(preset).sequences:
+        if plan.split != split or (names and plan.name not in names):
+            continue
+        jpegs: list[bytes] = []
+        t = time.process_time()
+        r = render_sequence_detailed(plan.config, plan.seed,
+                                     sink=lambda i, f, j=jpegs: j.append(encode_jpeg(f)))
+        print(f"  (rendered {plan.name}: {len(jpegs)} frames, "
+              f"{time.process_time() - t:.1f} s CPU)", flush=True)
+        yield _MemorySequence(plan.name, jpegs, r.ground_truth, plan.config.challenges)
 
 
 def auc(pred: np.ndarray, gt: np.ndarray) -> float:
@@ -36,7 +69,8 @@ def make(name: str):  # noqa: ANN201
     raise ValueError(name)
 
 
-def run(seq: Sequence, name: str, max_frames: int, scale: float) -> tuple[np.ndarray, float]:
+def run(seq: Sequence | _MemorySequence, name: str, max_frames: int,
+        scale: float) -> tuple[np.ndarray, float]:
     n = min(len(seq), max_frames)
     gt = seq.ground_truth[:n]
     out = np.tile(gt[0], (n, 1))
@@ -45,7 +79,7 @@ def run(seq: Sequence, name: str, max_frames: int, scale: float) -> tuple[np.nda
     trk = make(name)
     spent = 0.0
     for i in range(n):
-        img = cv2.imread(str(seq.frames[i]))
+        img = seq.read(i) if hasattr(seq, "read") else cv2.imread(str(seq.frames[i]))
         if scale != 1.0:
             img = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
         t = time.perf_counter()
@@ -69,10 +103,15 @@ def main() -> None:
     ap.add_argument("--max-frames", type=int, default=10**9)
     ap.add_argument("--sequences", default="")
     ap.add_argument("--scale", type=float, default=0.5)
+    ap.add_argument("--in-memory", action="store_true")
     args = ap.parse_args()
     cv2.setNumThreads(1)
-    ds = load_generated(ensure_preset(args.preset)).select(
-        names=[s for s in args.sequences.split(",") if s] or None, split=args.split)
+    wanted = [s for s in args.sequences.split(",") if s]
+    if args.in_memory:
+        ds = _in_memory(args.preset, args.split, wanted)
+    else:
+        ds = load_generated(ensure_preset(args.preset)).select(names=wanted or None,
+                                                               split=args.split)
     names = ("constant", "kcf", "csrt")
     per: dict[str, list[float]] = {k: [] for k in names}
     weights = []

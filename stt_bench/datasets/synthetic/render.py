@@ -60,8 +60,10 @@ HEAD_LENGTH = 4.3 * HEAD_STRETCH  # nominal head length in shaft radii
 _EXPOSURE = 0.5  # blur length = exposure x displacement per frame
 _SHAFT_STRIPS = 12
 _SHIFT = 4  # fixed-point bits for cv2.fillPoly: sub-pixel polygon vertices
-_SHAFT_RGB = {"m2cai-tool-tracking": (150.0, 154.0, 160.0),
-              "robot-assisted-tracking": (78.0, 80.0, 88.0)}
+# Dark metallic shafts (gunmetal, anodised) under bright steel heads, as on real instruments:
+# the head, not the shaft, is what stands out.
+_SHAFT_RGB = {"m2cai-tool-tracking": (92.0, 96.0, 104.0),
+              "robot-assisted-tracking": (62.0, 64.0, 72.0)}
 
 
 @dataclass(frozen=True)
@@ -478,8 +480,8 @@ def _plan(cfg: SceneConfig, rng: np.random.Generator) -> dict:
     else:
         theta = theta0 + _wander(rng, n, -0.09, 0.09, (15, 30), start=0.0)
     if "SV" in ch:
-        lo = rng.uniform(0.55, 0.8)
-        hi_ = lo * rng.uniform(2.2, 2.7)
+        lo = rng.uniform(0.7, 0.9)
+        hi_ = lo * rng.uniform(2.2, 2.5)
         a, b = (lo, hi_) if rng.random() < 0.5 else (hi_, lo)
         t1, t2 = sorted(rng.uniform(0.1, 0.9, 2) * (n - 1))
         t2 = max(t2, t1 + 0.25 * (n - 1))
@@ -512,7 +514,8 @@ def _plan(cfg: SceneConfig, rng: np.random.Generator) -> dict:
     tip_mid = pos + np.stack([np.cos(theta), np.sin(theta)], 1) * (head_len / 2)[:, None]
 
     if "BC" in ch:  # a twin of the target, close by, moving with it
-        ang = theta + _wander(rng, n, 0.6, 2.5, (15, 30)) * rng.choice([-1.0, 1.0])
+        # beside or a little behind the target, so the twin's shaft is never under it
+        ang = theta + _wander(rng, n, 1.2, 2.4, (15, 30)) * rng.choice([-1.0, 1.0])
         k = _wander(rng, n, 1.1, 1.8, (12, 24))
         far = _pulse(n, _windows(rng, n, 1, (0.1, 0.2))) if rng.random() < 0.5 else 0.0
         k = k + 2.5 * far
@@ -537,7 +540,7 @@ def _plan(cfg: SceneConfig, rng: np.random.Generator) -> dict:
             # inserted along its own axis across the target, then pulled back: the shaft
             # covers the target only while the head is past it
             reach = rng.uniform(1.4, 2.2)
-            lam = ((1.0 - near) * -1.6 + near * reach) * head_len
+            lam = ((1.0 - near) * -2.6 + near * reach) * head_len
             lateral = np.full(n, rng.uniform(-0.3, 0.3))  # in head lengths
             ax = np.stack([np.cos(th_o), np.sin(th_o)], 1)
             nrm = np.stack([-np.sin(th_o), np.cos(th_o)], 1)
@@ -570,9 +573,12 @@ def _plan(cfg: SceneConfig, rng: np.random.Generator) -> dict:
         dist = np.hypot(d[:, 0], d[:, 1])[:, None]
         need = (3.0 * head_len)[:, None]
         epos = np.where(dist < need, tip_mid + d / np.maximum(dist, 1e-6) * need, epos)
+        # it points roughly at the target, so its shaft runs away from the target and never
+        # lies under the target's head (a shaft under the first frame's box ruins any template)
+        d = tip_mid - epos
+        aim = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
         below.insert(0, _Instrument(tool, "other", shaft_rgb, epos,
-                                    rng.uniform(0, 2 * np.pi) + _wander(rng, n, -0.2, 0.2,
-                                                                        (15, 30)),
+                                    aim + rng.choice([-1.0, 1.0]) * rng.uniform(0.2, 0.6),
                                     np.full(n, rng.uniform(0.8, 1.2)), np.ones(n), np.ones(n),
                                     _wander(rng, n, 0.0, 0.5, (10, 20)) if tool in JAWED
                                     else np.zeros(n)))
@@ -680,14 +686,14 @@ def render_sequence_detailed(config: SceneConfig, seed: int,
         lx, ly = (float(v) for v in plan["light"][i])  # python floats keep arrays float32
         dx = (nrm[..., 0].astype(np.float32) - 128) / 127 - np.float32(0.9) * (xn2 - lx)
         dy = (nrm[..., 1].astype(np.float32) - 128) / 127 - np.float32(0.9) * (yn2 - ly)
-        e = np.clip(1.0 - (dx * dx + dy * dy) / np.float32(0.02), 0.0, 1.0)
+        e = np.clip(1.0 - (dx * dx + dy * dy) / np.float32(0.009), 0.0, 1.0)
         e = e * e
         spec = cv2.resize(e * e * (nrm[..., 2].astype(np.float32) / 255), (w, h),
                           interpolation=cv2.INTER_LINEAR)
         fall = np.maximum(1.0 - 0.3 * ((xg - lx) ** 2)[None, :] - 0.3 * ((yg - ly) ** 2)[:, None],
                           0.3) * np.float32(g)
         img = cv2.multiply(tissue, cv2.merge([fall] * 3), dtype=cv2.CV_32F)
-        img = cv2.scaleAdd(cv2.merge([spec] * 3), 245.0 * min(g, 1.2), img)
+        img = cv2.scaleAdd(cv2.merge([spec] * 3), 215.0 * min(g, 1.2), img)
         frame = cv2.convertScaleAbs(img)  # rounds and saturates to uint8
         ref_tissue = frame
         # instruments below the target, the target, then whatever covers it
