@@ -1,0 +1,122 @@
+"""Speed and accuracy of the ``fast`` and ``faithful`` profiles, side by side, in one run.
+
+Frames are 1920x1080: every sequence (../shared/data/otb-sample if present, else synthetic
+in-memory sequences) is resized to 1920x1080 in memory before timing, so the FPS is the
+1080p figure and the AUC is the sequence's own (ground truth scaled with the frames).
+Timing covers ``init`` + ``update`` only (no decoding / resizing), first frame included in
+the FPS as RT-MDNet reports it; the first frame is also shown separately.
+
+    .venv/bin/python benchmarks/bench_mdnet.py [--threads 2] [--profiles fast,faithful]
+        [--weights ours] [--frames 0] [--sequences Couple,Crossing] [--set key=value ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from stt_mdnet.config import OursParams
+from stt_mdnet.evaluate import load_otb_dir, success_auc
+
+from stt_bench.tracker import TrackerSpec, build_params
+
+OTB = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "otb-sample"
+SIZE = (1920, 1080)
+
+
+def synthetic(n: int = 100, seed: int = 0) -> tuple[list[np.ndarray], np.ndarray]:
+    """A textured blob drifting over textured clutter, generated at 1920x1080."""
+    rng = np.random.default_rng(seed)
+    small = rng.uniform(30, 220, (34, 60, 3)).astype(np.float32)
+    bg = cv2.resize(small, SIZE, interpolation=cv2.INTER_CUBIC)
+    tex = cv2.resize(rng.uniform(0, 255, (8, 8, 3)).astype(np.float32), (160, 120),
+                     interpolation=cv2.INTER_NEAREST)
+    frames, gt = [], []
+    for i in range(n):
+        t = i / n
+        x, y = 300 + 1200 * t, 400 + 250 * np.sin(5 * t)
+        img = bg.copy()
+        img[int(y):int(y) + 120, int(x):int(x) + 160] = tex
+        frames.append(np.clip(img, 0, 255).astype(np.uint8))
+        gt.append([int(x), int(y), 160, 120])
+    return frames, np.asarray(gt, dtype=np.float64)
+
+
+def sequences(names: list[str] | None, max_frames: int) -> list[tuple[str, list, np.ndarray]]:
+    from stt_bench.datasets.base import read_rgb
+
+    out = []
+    if OTB.is_dir():
+        for d in sorted(p for p in OTB.iterdir() if p.is_dir()):
+            if names and d.name not in names:
+                continue
+            files, gt = load_otb_dir(d, max_frames or None)
+            first = read_rgb(files[0])
+            sx, sy = SIZE[0] / first.shape[1], SIZE[1] / first.shape[0]
+            frames = [cv2.resize(read_rgb(f), SIZE, interpolation=cv2.INTER_LINEAR)
+                      for f in files]
+            out.append((d.name, frames, gt * np.array([sx, sy, sx, sy])))
+    if not out:
+        frames, gt = synthetic(max_frames or 100)
+        out.append(("synthetic-1080p", frames, gt))
+    return out
+
+
+def run(params: OursParams, frames: list[np.ndarray], gt: np.ndarray, seed: int
+        ) -> tuple[float, float, float]:
+    from stt_mdnet.tracker import MDNetTracker
+
+    tracker = MDNetTracker(params, seed=seed)
+    t0 = time.perf_counter()
+    tracker.init(frames[0], gt[0])
+    t_init = time.perf_counter() - t0
+    boxes = [gt[0]]
+    for f in frames[1:]:
+        boxes.append(tracker.update(f)[0])
+    total = time.perf_counter() - t0
+    return success_auc(np.asarray(boxes), gt), len(frames) / total, t_init
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--profiles", default="fast,faithful")
+    ap.add_argument("--weights", default="ours")
+    ap.add_argument("--frames", type=int, default=0, help="frames per sequence (0 = all)")
+    ap.add_argument("--sequences", default="")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    spec = TrackerSpec(name="ours", factory=lambda p, s: None, params=OursParams)  # type: ignore
+    overrides = dict(kv.split("=", 1) for kv in args.set)
+    profiles = [p for p in args.profiles.split(",") if p]
+    seqs = sequences([s for s in args.sequences.split(",") if s], args.frames)
+    print(f"threads={args.threads} weights={args.weights} frames={SIZE[0]}x{SIZE[1]} "
+          f"seed={args.seed} overrides={overrides}")
+    rows: dict[str, list[tuple[float, float, float]]] = {p: [] for p in profiles}
+    head = "".join(f" | {p + ' AUC':>13s} {'FPS':>6s} {'init s':>6s}" for p in profiles)
+    print(f"{'sequence':14s} {'frames':>6s}{head}")
+    for name, frames, gt in seqs:
+        cells = ""
+        for prof in profiles:
+            params = build_params(spec, {**overrides, "profile": prof, "weights": args.weights})
+            r = run(params, frames, gt, args.seed)
+            rows[prof].append(r)
+            cells += f" | {r[0]:13.3f} {r[1]:6.1f} {r[2]:6.2f}"
+        print(f"{name:14s} {len(frames):6d}{cells}", flush=True)
+    cells = ""
+    for prof in profiles:
+        a = np.asarray(rows[prof])
+        cells += f" | {a[:, 0].mean():13.3f} {a[:, 1].mean():6.1f} {a[:, 2].mean():6.2f}"
+    print(f"{'mean':14s} {'':6s}{cells}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,217 @@
+"""The tracker's configuration: every constant of ../shared/spec/mdnet.md as a named field.
+
+One frozen dataclass per registered tracker (``ours``, ``rtmdnet``, ``ours-noinst``); they differ
+only in their loss defaults and shipped weights. ``profile`` picks the defaults of the fields
+listed in :data:`PROFILES`: ``"faithful"`` follows the spec to the letter, ``"fast"`` uses the
+CPU-oriented options of spec section 12. A field given explicitly (``--set ours.x=...``) always
+wins over the profile: profile-dependent fields default to ``None`` meaning "the profile's value".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, Literal
+
+__all__ = ["PROFILES", "MDNetParams", "OursNoInstParams", "OursParams", "RTMDNetParams"]
+
+#: Values of the profile-dependent fields. ``faithful`` = RT-MDNet's tracker.py / options.py.
+PROFILES: dict[str, dict[str, Any]] = {
+    "faithful": {
+        "collect_from_map": False,   # second conv pass on a ~460 px scene for training samples
+        "batch_neg_cand": 1024,      # hard-negative mining candidates
+        "crop_quantum": 1,           # exact crop size int(scene * 107 / target)
+        "n_replicates": 100,         # first-frame replicate crops at 192 px
+        "jitter": True,              # 7 jittered first-frame scenes
+        "maxiter_init": 50,
+        "maxiter_update": 15,
+        "collect_interval": 1,
+        "n_bbreg": 1000,
+        "channels_last": False,
+    },
+    "fast": {
+        "collect_from_map": True,    # spec 12.1: training samples from the scoring feature map
+        "batch_neg_cand": 256,       # spec 12.2
+        "crop_quantum": 16,          # spec 12.4: few fixed crop sizes (oneDNN re-primes per shape)
+        "n_replicates": 0,           # spec 12.5: replicate crops are the first frame's main cost
+        "jitter": False,             # one first-frame scene instead of seven
+        "maxiter_init": 30,          # "original = 30" (RT options.py comment; MATLAB MDNet)
+        "maxiter_update": 10,        # MATLAB MDNet's value
+        "collect_interval": 1,
+        "n_bbreg": 500,
+        "channels_last": False,
+    },
+}
+
+
+@dataclass(frozen=True)
+class MDNetParams:
+    """RT-MDNet tracking / training configuration (defaults: ``ours`` of the seed paper)."""
+
+    # --- profile and weights -------------------------------------------------------------
+    profile: Literal["fast", "faithful"] = "fast"
+    #: shipped weights name (``ours``, ``rtmdnet``, ``ours-noinst``, ``random``) or a file path;
+    #: an official RT-MDNet / py-MDNet ``{'shared_layers': ...}`` file is accepted too.
+    weights: str = "ours"
+    #: seed of the random-conv control (``weights=random``) and of fresh layers
+    init_seed: int = 0
+
+    # --- losses (spec section 10) --------------------------------------------------------
+    loss: Literal["focal", "ce"] = "focal"
+    focal_gamma: float = 1.0
+    #: Lin et al.'s alpha-balancing weight of positives; None = no balancing (seed paper)
+    focal_alpha: float | None = None
+    #: "mean" = average over pos + neg (BinaryLoss); "sum_pos" = sum / N_pos (Lin et al.)
+    focal_reduction: Literal["mean", "sum_pos"] = "mean"
+    #: apply the focal loss in online fine-tuning too (else CE online, focal offline only)
+    focal_online: bool = True
+    #: weight of the instance-embedding loss in offline training (0 disables it)
+    inst_alpha: float = 0.2
+    inst_max_domains: int = 100
+
+    # --- geometry (RT options.py) --------------------------------------------------------
+    img_size: int = 107
+    padding: float = 1.2
+    receptive_field: float = 75.0
+    feat_stride: int = 8
+    adaptive_align: bool = True
+    jitter: bool | None = None
+    jitter_shift_px: float = 4.0
+    jitter_scale_base: float = 1.1
+    crop_quantum: int | None = None
+    channels_last: bool | None = None
+
+    # --- batches -------------------------------------------------------------------------
+    batch_pos: int = 32
+    batch_neg: int = 96
+    batch_neg_cand: int | None = None
+    batch_test: int = 256
+
+    # --- candidates ----------------------------------------------------------------------
+    n_samples: int = 256
+    trans_f: float = 0.6
+    scale_f: float = 1.05
+    trans_f_expand: float = 1.4
+    top_k: int = 5
+    sample_min_size: float = 5.0
+
+    # --- training-sample generators --------------------------------------------------------
+    trans_pos: float = 0.1
+    scale_pos: float = 1.2
+    trans_neg_init: float = 1.0
+    scale_neg_init: float = 2.0
+    aspect_neg_init: float = 1.1
+    trans_neg_update: float = 1.5
+    scale_neg_update: float = 1.2
+    #: negatives' translation when they are collected from the scoring map (fast profile):
+    #: the scoring scene only reaches about +-1.2 target sizes
+    trans_neg_map: float = 0.7
+
+    # --- bounding-box regression (spec section 8) -------------------------------------------
+    n_bbreg: int | None = None
+    overlap_bbreg: tuple[float, float] = (0.6, 1.0)
+    scale_bbreg: tuple[float, float] = (1.0, 2.0)
+    trans_bbreg: float = 0.3
+    scale_bbreg_gen: float = 1.5
+    aspect_bbreg: float = 1.1
+    bbreg_ridge: float = 1000.0
+    bbreg: bool = True
+
+    # --- first frame ---------------------------------------------------------------------
+    lr_init: float = 1e-4
+    maxiter_init: int | None = None
+    n_pos_init: int = 500
+    n_neg_init: int = 5000
+    overlap_pos_init: tuple[float, float] = (0.7, 1.0)
+    overlap_neg_init: tuple[float, float] = (0.0, 0.5)
+    n_replicates: int | None = None
+    replicate_pad: float = 1.8
+    replicate_shift_px: float = 4.0
+    replicate_scale_base: float = 1.1
+    replicate_n_pos: int = 5
+    replicate_n_neg: int = 12
+    replicate_n_bbreg: int = 2
+    replicate_trans_neg: float = 0.3
+    n_pos_memory_init: int = 50
+    n_neg_memory_init: int = 200
+
+    # --- online updates ------------------------------------------------------------------
+    lr_update: float = 3e-4
+    maxiter_update: int | None = None
+    n_pos_update: int = 50
+    n_neg_update: int = 200
+    overlap_pos_update: tuple[float, float] = (0.7, 1.0)
+    overlap_neg_update: tuple[float, float] = (0.0, 0.3)
+    collect_from_map: bool | None = None
+    collect_interval: int | None = None
+
+    # --- schedule ------------------------------------------------------------------------
+    #: candidate score: "logit" = raw class-1 logit (RT-MDNet's tracker.py), "margin" =
+    #: z1 - z0, i.e. softmax p(target) > 0.5 at threshold 0 (the seed paper's wording)
+    score_mode: Literal["logit", "margin"] = "logit"
+    success_thr: float = 0.0
+    n_frames_short: int = 20
+    n_frames_long: int = 100
+    long_interval: int = 10
+
+    # --- optimiser -----------------------------------------------------------------------
+    w_decay: float = 5e-4
+    momentum: float = 0.9
+    grad_clip: float = 10.0
+    lr_mult_fc6: float = 10.0
+
+    # --- offline multi-domain training (spec section 5.1) ----------------------------------
+    pre_batch_frames: int = 8
+    pre_batch_pos: int = 64
+    pre_batch_neg: int = 196
+    pre_overlap_pos: tuple[float, float] = (0.7, 1.0)
+    pre_overlap_neg: tuple[float, float] = (0.0, 0.5)
+    pre_trans_pos: float = 0.1
+    pre_scale_pos: float = 1.2
+    pre_trans_neg: float = 1.0
+    pre_scale_neg: float = 1.2
+    pre_aspect: float = 1.1
+    pre_lr: float = 1e-4
+    pre_seqbatch: int = 50
+    pre_n_cycles: int = 1000
+    #: train conv1-3 too ("conv,fc"); "fc" keeps the conv layers at their initial values
+    pre_ft_layers: Literal["conv,fc", "fc"] = "conv,fc"
+
+    def __post_init__(self) -> None:
+        if self.profile not in PROFILES:
+            raise ValueError(f"profile must be one of {', '.join(PROFILES)}, got {self.profile!r}")
+        for name, value in PROFILES[self.profile].items():
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, value)
+        if self.loss not in ("focal", "ce"):
+            raise ValueError(f"loss must be 'focal' or 'ce', got {self.loss!r}")
+        if self.n_samples < self.top_k or self.top_k < 1:
+            raise ValueError(f"need 1 <= top_k <= n_samples, got {self.top_k}, {self.n_samples}")
+
+    def with_profile(self, profile: str) -> MDNetParams:
+        """A copy with ``profile`` switched, re-deriving the fields the profile controls."""
+        changes: dict[str, Any] = {f: None for f in PROFILES[profile]}
+        changes["profile"] = profile
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class OursParams(MDNetParams):
+    """Seed paper: focal loss (gamma 1, no alpha) + 0.2 x instance loss."""
+
+
+@dataclass(frozen=True)
+class RTMDNetParams(MDNetParams):
+    """Plain RT-MDNet: cross-entropy + 0.1 x instance loss (RT-MDNet's code)."""
+
+    loss: Literal["focal", "ce"] = "ce"
+    inst_alpha: float = 0.1
+    weights: str = "rtmdnet"
+
+
+@dataclass(frozen=True)
+class OursNoInstParams(MDNetParams):
+    """Ablation: focal loss without the instance loss."""
+
+    inst_alpha: float = 0.0
+    weights: str = "ours-noinst"

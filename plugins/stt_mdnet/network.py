@@ -1,0 +1,177 @@
+"""RT-MDNet's network (spec section 1.1) and the adaptive RoIAlign (section 2), pure torch.
+
+Parameter names match the official ``shared_layers`` checkpoint (``conv1.0.weight`` ...
+``fc5.1.bias``); the K domain branches are one ``[K, 2, 512]`` tensor so the instance loss over
+all domains is one matmul.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+__all__ = ["LRN", "MDNet", "SHARED_SHAPES", "roi_align_ada", "roi_align_reference"]
+
+#: The ten tensors of the official ``shared_layers`` checkpoint and their shapes (spec 9.1).
+SHARED_SHAPES: dict[str, tuple[int, ...]] = {
+    "conv1.0.weight": (96, 3, 7, 7), "conv1.0.bias": (96,),
+    "conv2.0.weight": (256, 96, 5, 5), "conv2.0.bias": (256,),
+    "conv3.0.weight": (512, 256, 3, 3), "conv3.0.bias": (512,),
+    "fc4.0.weight": (512, 4608), "fc4.0.bias": (512,),
+    "fc5.1.weight": (512, 512), "fc5.1.bias": (512,),
+}
+
+
+class LRN(nn.Module):
+    """RT-MDNet's within-channel LRN (local_size 1): y = x / (2 + 1e-4 x^2)^0.75."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x * torch.pow(x * x * 1e-4 + 2.0, -0.75)
+
+
+class MDNet(nn.Module):
+    """conv1-3 (dilated conv3, no pool2), fc4-fc5 and ``n_branches`` fc6 domain branches."""
+
+    def __init__(self, n_branches: int = 1) -> None:
+        super().__init__()
+        self.conv1 = nn.Sequential(nn.Conv2d(3, 96, 7, stride=2), nn.ReLU(), LRN(),
+                                   nn.MaxPool2d(3, 2))
+        self.conv2 = nn.Sequential(nn.Conv2d(96, 256, 5, stride=2), nn.ReLU(), LRN())
+        self.conv3 = nn.Sequential(nn.Conv2d(256, 512, 3, stride=1, dilation=3), nn.ReLU())
+        self.fc4 = nn.Sequential(nn.Linear(4608, 512), nn.ReLU())
+        self.fc5 = nn.Sequential(nn.Dropout(0.5), nn.Linear(512, 512), nn.ReLU())
+        self.branch_dropout = nn.Dropout(0.5)
+        self.branch_weight = nn.Parameter(torch.empty(n_branches, 2, 512))
+        self.branch_bias = nn.Parameter(torch.empty(n_branches, 2))
+        self.reset_branches(n_branches)
+
+    def reset_branches(self, n_branches: int, generator: torch.Generator | None = None) -> None:
+        """Fresh fc6 branches with nn.Linear's default init (RT leaves fc6 at the default)."""
+        bound = 1.0 / math.sqrt(512)
+        w = torch.empty(n_branches, 2, 512).uniform_(-bound, bound, generator=generator)
+        b = torch.empty(n_branches, 2).uniform_(-bound, bound, generator=generator)
+        self.branch_weight = nn.Parameter(w)
+        self.branch_bias = nn.Parameter(b)
+
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """conv1 -> conv3 on mean-subtracted RGB (N, 3, H, W); output stride 8."""
+        return self.conv3(self.conv2(self.conv1(x)))
+
+    def fc(self, roi_feats: torch.Tensor, branch: int = 0) -> torch.Tensor:
+        """fc4 -> fc6 of one branch: (N, 4608) -> (N, 2) raw logits."""
+        h = self.fc5(self.fc4(roi_feats))
+        h = self.branch_dropout(h)
+        return h @ self.branch_weight[branch].t() + self.branch_bias[branch]
+
+    def fc_all_branches(self, roi_feats: torch.Tensor) -> torch.Tensor:
+        """fc4 -> fc6 of every branch at once: (N, 4608) -> (N, K, 2) (one dropout mask)."""
+        h = self.branch_dropout(self.fc5(self.fc4(roi_feats)))
+        return torch.einsum("nd,kcd->nkc", h, self.branch_weight) + self.branch_bias
+
+    def shared_state(self) -> dict[str, torch.Tensor]:
+        """The ten official ``shared_layers`` tensors."""
+        state = self.state_dict()
+        return {k: state[k] for k in SHARED_SHAPES}
+
+
+def _roi_taps(rois: torch.Tensor, height: int, width: int, scale: float, aligned: int,
+              adaptive: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    """Flat tap indices (R*a*a, 4) into an H*W map and their weights (spec section 2)."""
+    r = rois.to(torch.float32)
+    sx, sy, ex, ey = (r[:, i] * scale for i in range(4))
+    rw = torch.clamp(ex - sx + 1.0, min=0.0)
+    rh = torch.clamp(ey - sy + 1.0, min=0.0)
+    bw, bh = rw / aligned, rh / aligned
+    if adaptive:
+        # round half away from zero (bin sizes are >= 0), at least 1
+        stride_w = torch.clamp(torch.floor(bw + 0.5), min=1.0)
+        stride_h = torch.clamp(torch.floor(bh + 0.5), min=1.0)
+    else:
+        stride_w = torch.ones_like(bw)
+        stride_h = torch.ones_like(bh)
+    steps = torch.arange(aligned, dtype=torch.float32, device=rois.device)
+    hs = sy[:, None] + steps[None, :] * bh[:, None]  # (R, a): bin top-left corners
+    ws = sx[:, None] + steps[None, :] * bw[:, None]
+
+    def axis(p: torch.Tensor, stride: torch.Tensor, size: int) -> tuple[torch.Tensor, ...]:
+        base = torch.clamp(torch.floor(p), max=size - 2)
+        taps = torch.stack([base, base + stride[:, None]], dim=-1)  # (R, a, 2)
+        weight = 1.0 - (p[..., None] - taps).abs() / stride[:, None, None]
+        inside = (taps >= 0) & (taps <= size - 1)
+        point_ok = (p >= 0) & (p < size)
+        weight = torch.where(inside & point_ok[..., None], weight, torch.zeros_like(weight))
+        return taps.clamp(0, size - 1).long(), weight
+
+    ty, wy = axis(hs, stride_h, height)
+    tx, wx = axis(ws, stride_w, width)
+    # (R, ph, pw, 2, 2) -> flat index and product weight; the output of a point is 0 when
+    # its row or column is outside (wy or wx is then 0 for both taps)
+    index = ty[:, :, None, :, None] * width + tx[:, None, :, None, :]
+    weight = wy[:, :, None, :, None] * wx[:, None, :, None, :]
+    n = rois.shape[0] * aligned * aligned
+    return index.reshape(n, 4), weight.reshape(n, 4)
+
+
+def roi_align_ada(feat: torch.Tensor, rois: torch.Tensor, scale: float = 1.0 / 8,
+                  aligned: int = 7, adaptive: bool = True,
+                  batch_index: torch.Tensor | None = None) -> torch.Tensor:
+    """Adaptive RoIAlign to ``aligned`` x ``aligned``, MaxPool 3/2, flattened (c, y, x).
+
+    ``feat`` is (B, C, H, W) or one map (C, H, W); ``rois`` (R, 4) are [x1, y1, x2, y2] in
+    crop pixels of map ``batch_index[r]`` (default 0). Returns (R, C * 9) for aligned = 7.
+    All RoIs go through one fused gather-and-sum (``embedding_bag`` with per-tap weights),
+    which is differentiable w.r.t. ``feat``.
+    """
+    if feat.dim() == 3:
+        feat = feat[None]
+    n_maps, channels, height, width = feat.shape
+    n_rois = rois.shape[0]
+    if n_rois == 0:
+        pooled = (aligned - 3) // 2 + 1
+        return feat.new_zeros((0, channels * pooled * pooled))
+    index, weight = _roi_taps(rois, height, width, scale, aligned, adaptive)
+    if batch_index is not None:
+        offsets = (batch_index.long() * (height * width)).repeat_interleave(aligned * aligned)
+        index = index + offsets[:, None]
+    elif n_maps != 1:
+        raise ValueError(f"roi_align_ada: {n_maps} maps need a batch_index per RoI")
+    # (B*H*W, C) rows: each tap is one contiguous channel vector
+    table = feat.permute(0, 2, 3, 1).reshape(n_maps * height * width, channels)
+    if table.dtype != torch.float32:
+        table = table.float()
+    points = F.embedding_bag(index, table, per_sample_weights=weight.to(table.dtype),
+                             mode="sum")  # (R*a*a, C)
+    grid = points.view(n_rois, aligned, aligned, channels).permute(0, 3, 1, 2)
+    pooled = F.max_pool2d(grid, 3, 2)  # channels-last strides: the fast path on CPU
+    return pooled.reshape(n_rois, -1)
+
+
+def roi_align_reference(feat: torch.Tensor, rois: torch.Tensor, scale: float = 1.0 / 8,
+                        aligned: int = 7) -> torch.Tensor:
+    """Direct per-RoI, per-bin transcription of spec section 2 (slow; for tests)."""
+    if feat.dim() == 4:
+        feat = feat[0]
+    channels, height, width = feat.shape
+    out = torch.zeros(rois.shape[0], channels, aligned, aligned, dtype=torch.float64)
+    f = feat.double()
+    for i, (x1, y1, x2, y2) in enumerate(rois.double().tolist()):
+        sx, sy, ex, ey = x1 * scale, y1 * scale, x2 * scale, y2 * scale
+        rw, rh = max(ex - sx + 1, 0.0), max(ey - sy + 1, 0.0)
+        bw, bh = rw / aligned, rh / aligned
+        stw, sth = max(1, math.floor(bw + 0.5)), max(1, math.floor(bh + 0.5))
+        for ph in range(aligned):
+            for pw in range(aligned):
+                h, w = sy + ph * bh, sx + pw * bw
+                if h < 0 or h >= height or w < 0 or w >= width:
+                    continue
+                h0, w0 = min(math.floor(h), height - 2), min(math.floor(w), width - 2)
+                acc = torch.zeros(channels, dtype=torch.float64)
+                for th in (h0, h0 + sth):
+                    for tw in (w0, w0 + stw):
+                        if 0 <= th < height and 0 <= tw < width:
+                            acc += f[:, th, tw] * (1 - abs(h - th) / sth) * (1 - abs(w - tw) / stw)
+                out[i, :, ph, pw] = acc
+    return F.max_pool2d(out, 3, 2).reshape(rois.shape[0], -1)

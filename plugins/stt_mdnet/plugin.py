@@ -1,0 +1,42 @@
+"""stt-bench plugin: ``ours``, ``rtmdnet`` and ``ours-noinst`` (one implementation).
+
+Importing this module is cheap: torch and the tracker are imported when a tracker is built.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import stt_bench
+from stt_bench.tracker import Tracker, TrackerSpec
+from stt_mdnet.config import OursNoInstParams, OursParams, RTMDNetParams
+
+__all__ = ["stt_bench_trackers"]
+
+VERSION = "0.1.0"
+
+
+def _factory(name: str) -> Any:
+    def factory(params: Any, seed: int) -> Tracker:
+        from stt_mdnet.tracker import MDNetTracker
+
+        tracker = MDNetTracker(params, seed=seed)
+        tracker.name = name
+        return tracker
+
+    return factory
+
+
+@stt_bench.hookimpl
+def stt_bench_trackers() -> list[TrackerSpec]:
+    return [
+        TrackerSpec(name="ours", factory=_factory("ours"), params=OursParams, version=VERSION,
+                    description="RT-MDNet + focal loss (gamma 1) + 0.2 instance loss "
+                                "(Qiu, Li, Ren 2019)"),
+        TrackerSpec(name="rtmdnet", factory=_factory("rtmdnet"), params=RTMDNetParams,
+                    version=VERSION,
+                    description="RT-MDNet: cross-entropy + 0.1 instance loss (Jung et al. 2018)"),
+        TrackerSpec(name="ours-noinst", factory=_factory("ours-noinst"),
+                    params=OursNoInstParams, version=VERSION,
+                    description="ablation: RT-MDNet + focal loss, no instance loss"),
+    ]

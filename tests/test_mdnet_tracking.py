@@ -1,0 +1,84 @@
+"""stt_mdnet end to end: tracking a synthetic moving textured target, determinism, registry."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from stt_mdnet.config import OursParams
+
+from stt_bench.boxes import iou
+
+
+def _sequence(n: int = 60, size: tuple[int, int] = (160, 120), seed: int = 0
+              ) -> tuple[list[np.ndarray], np.ndarray]:
+    """A 28x22 checker-textured patch gliding over a smooth noise background."""
+    rng = np.random.default_rng(seed)
+    w_img, h_img = size
+    coarse = rng.uniform(40, 200, (h_img // 8 + 2, w_img // 8 + 2, 3))
+    background = np.kron(coarse, np.ones((8, 8, 1)))[:h_img, :w_img]
+    tw, th = 28, 22
+    yy, xx = np.mgrid[0:th, 0:tw]
+    checker = ((yy // 4 + xx // 4) % 2).astype(float)
+    patch = np.stack([255 * checker, 60 + 120 * (1 - checker), 30 * np.ones_like(checker)], -1)
+    frames, boxes = [], []
+    for i in range(n):
+        t = i / n
+        x = 20 + 90 * t + 6 * np.sin(6 * t)
+        y = 30 + 50 * np.sin(3.1 * t)
+        img = background.copy()
+        xi, yi = int(round(x)), int(round(y))
+        img[yi:yi + th, xi:xi + tw] = patch
+        img += rng.normal(0, 4, img.shape)
+        frames.append(np.clip(img, 0, 255).astype(np.uint8))
+        boxes.append([xi, yi, tw, th])
+    return frames, np.asarray(boxes, dtype=np.float64)
+
+
+def _run(params: OursParams, seed: int = 0) -> np.ndarray:
+    from stt_mdnet.tracker import MDNetTracker
+
+    frames, gt = _sequence()
+    tracker = MDNetTracker(params, seed=seed)
+    tracker.init(frames[0], gt[0])
+    out = [gt[0]]
+    for f in frames[1:]:
+        box, score = tracker.update(f)
+        assert np.all(np.isfinite(box)) and isinstance(score, float)
+        out.append(box)
+    return np.asarray(out)
+
+
+@pytest.fixture(scope="module")
+def fast_params() -> OursParams:
+    # few iterations, so a larger first-frame step than the paper's 1e-4
+    torch.set_num_threads(max(1, min(2, torch.get_num_threads())))
+    return OursParams(weights="random", maxiter_init=15, lr_init=1e-3, n_neg_init=1500,
+                      n_bbreg=200)
+
+
+def test_tracks_synthetic_textured_target(fast_params: OursParams) -> None:
+    _, gt = _sequence()
+    boxes = _run(fast_params)
+    assert iou(boxes, gt).mean() > 0.6
+
+
+def test_deterministic_under_seed(fast_params: OursParams) -> None:
+    from stt_mdnet.tracker import MDNetTracker
+
+    frames, gt = _sequence(n=12)
+    runs = []
+    for _ in range(2):
+        tracker = MDNetTracker(fast_params, seed=5)
+        tracker.init(frames[0], gt[0])
+        runs.append(np.asarray([tracker.update(f)[0] for f in frames[1:]]))
+    assert np.array_equal(runs[0], runs[1])
+
+
+def test_registry_lists_three_trackers() -> None:
+    from stt_mdnet import plugin
+
+    specs = {s.name: s for s in plugin.stt_bench_trackers()}
+    assert set(specs) == {"ours", "rtmdnet", "ours-noinst"}
+    tracker = specs["rtmdnet"].factory(specs["rtmdnet"].params(weights="random"), 0)
+    assert tracker.params.loss == "ce" and tracker.name == "rtmdnet"
