@@ -208,3 +208,12 @@ def test_plugin_loads_a_generated_root(cache_dir: Path, tmp_path: Path) -> None:
     spec = next(s for s in stt_bench_datasets() if s.name == "stt-synth")
     ds = spec.load(out)
     assert ds.names() == ["a", "b"] and ds.root == out
+
+
+def test_package_exports_are_lazy_and_point_at_the_implementations() -> None:
+    import stt_bench.datasets.synthetic as synthetic
+
+    assert synthetic.generate_preset is generate_preset
+    assert synthetic.get_preset is get_preset
+    with pytest.raises(AttributeError):
+        _ = synthetic.no_such_name
