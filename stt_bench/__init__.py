@@ -1,7 +1,7 @@
 """stt-bench: benchmark real-time surgical-instrument trackers with OTB one-pass evaluation.
 
 Public API (small and stable): :class:`Tracker`, :class:`TrackerSpec`, :class:`DatasetSpec`,
-:data:`hookimpl`, :func:`load_tracker`, :func:`load_dataset`.
+:data:`hookimpl`, :func:`load_tracker`, :func:`load_dataset`, :func:`evaluate`.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ __all__ = [
     "Tracker",
     "TrackerSpec",
     "__version__",
+    "evaluate",
     "hookimpl",
     "load_dataset",
     "load_tracker",
@@ -43,3 +44,15 @@ def load_dataset(name: str, root: str | Path | None = None) -> Dataset:
     from stt_bench.registry import default_registry
 
     return default_registry().load_dataset(name, root)
+
+
+def evaluate(dataset: Dataset, boxes: dict[str, dict[str, Any]], preset: str = "otb",
+             precision_threshold: float | None = None, **kwargs: Any) -> Any:
+    """OPE scores of ``boxes[tracker][sequence]`` (N x 4 arrays) on ``dataset``.
+
+    Pure computation (no I/O); see :func:`stt_bench.evaluation.evaluate` for the options.
+    """
+    from stt_bench.evaluation import evaluate as _evaluate
+
+    return _evaluate(dataset, boxes, preset=preset, precision_threshold=precision_threshold,
+                     **kwargs)
