@@ -176,6 +176,16 @@ class MDNetParams:
     pre_n_cycles: int = 1000
     #: train conv1-3 too ("conv,fc"); "fc" keeps the conv layers at their initial values
     pre_ft_layers: Literal["conv,fc", "fc"] = "conv,fc"
+    #: more datasets whose sequences become domains too (comma-separated, e.g. stt-stills)
+    pre_extra_datasets: str = ""
+    #: stop after this much training time (0 = run all cycles)
+    pre_max_minutes: float = 0.0
+    pre_ckpt_every_s: float = 120.0
+    #: OTB-layout folder of real held-out sequences: evaluate checkpoints against the
+    #: random-conv control every pre_eval_every_s of training (empty = no evaluation)
+    pre_eval_root: str = ""
+    pre_eval_every_s: float = 600.0
+    pre_eval_frames: int = 0
 
     def __post_init__(self) -> None:
         if self.profile not in PROFILES:

@@ -27,16 +27,23 @@ def _factory(name: str) -> Any:
     return factory
 
 
+def _trainer(**kwargs: Any) -> None:
+    from stt_mdnet.train import train
+
+    train(**kwargs)
+
+
 @stt_bench.hookimpl
 def stt_bench_trackers() -> list[TrackerSpec]:
     return [
         TrackerSpec(name="ours", factory=_factory("ours"), params=OursParams, version=VERSION,
+                    trainer=_trainer,
                     description="RT-MDNet + focal loss (gamma 1) + 0.2 instance loss "
                                 "(Qiu, Li, Ren 2019)"),
         TrackerSpec(name="rtmdnet", factory=_factory("rtmdnet"), params=RTMDNetParams,
-                    version=VERSION,
+                    version=VERSION, trainer=_trainer,
                     description="RT-MDNet: cross-entropy + 0.1 instance loss (Jung et al. 2018)"),
         TrackerSpec(name="ours-noinst", factory=_factory("ours-noinst"),
-                    params=OursNoInstParams, version=VERSION,
+                    params=OursNoInstParams, version=VERSION, trainer=_trainer,
                     description="ablation: RT-MDNet + focal loss, no instance loss"),
     ]

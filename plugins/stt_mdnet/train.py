@@ -1,0 +1,343 @@
+"""Offline multi-domain training (spec section 5.1) with the seed paper's losses.
+
+Domains are the dataset's sequences (plus ``pre_extra_datasets``); iteration k draws its
+mini-batch from domain k mod D: ``pre_batch_frames`` frames, ``pre_batch_pos`` positives and
+``pre_batch_neg`` negatives per frame, one conv pass per frame on the negatives' scene (with
+RT's scale jitter), adaptive RoIAlign, the classification loss (focal or CE) on the domain's
+branch plus ``inst_alpha`` x the instance loss over up to ``inst_max_domains`` branches.
+Gradients are summed over ``pre_seqbatch`` domains, clipped at ``grad_clip``, then one SGD step
+(lr ``pre_lr``, momentum, weight decay on every parameter).
+
+Files written beside ``out`` (``X.pt``): ``X.pt`` (conv1-fc5, fp16, official key layout),
+``X.ckpt`` (everything needed to resume: all branches, momentum, rng states, counters),
+``X.csv`` (one row per domain iteration), ``X.loss.png``, and when ``pre_eval_root`` is set,
+``X.eval.csv`` / ``X.eval.png`` (AUC on real held-out sequences against the random-conv
+control, over training time) and ``X.best.pt`` (the checkpoint that measured best there).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from stt_mdnet.config import MDNetParams
+from stt_mdnet.losses import binary_loss, focal_loss, instance_loss
+from stt_mdnet.network import MDNet
+from stt_mdnet.sampling import gen_samples
+from stt_mdnet.weights import save_weights
+
+__all__ = ["Domain", "collect_domains", "train"]
+
+
+@dataclasses.dataclass
+class Domain:
+    """One training sequence: frame getter, usable frame indices and boxes."""
+
+    name: str
+    frame: Any  # callable(i) -> RGB uint8
+    boxes: np.ndarray
+    usable: np.ndarray
+
+
+def collect_domains(dataset: Any, min_frames: int = 2) -> list[Domain]:
+    """Domains from a stt_bench Dataset (or any iterable of Sequence-like objects).
+
+    As RT-MDNet's ImageNet-VID preparation: frames without a box, with a box under 4 px or
+    larger than half the image in both width and height are not used.
+    """
+    out = []
+    for seq in dataset:
+        gt = np.asarray(seq.ground_truth, dtype=np.float64)
+        ok = np.all(np.isfinite(gt), axis=1) & (gt[:, 2] >= 4) & (gt[:, 3] >= 4)
+        size = getattr(seq, "image_size", None)
+        if size:
+            ok &= ~((gt[:, 2] > size[0] / 2) & (gt[:, 3] > size[1] / 2))
+        usable = np.flatnonzero(ok)
+        if len(usable) >= min_frames:
+            out.append(Domain(seq.name, seq.frame, gt, usable))
+    return out
+
+
+class _Trainer:
+    def __init__(self, domains: list[Domain], out: Path, params: MDNetParams, seed: int,
+                 progress: bool) -> None:
+        from stt_mdnet.tracker import MDNetTracker
+
+        self.domains = domains
+        self.out = out
+        self.p = params
+        self.seed = seed
+        self.progress = progress
+        # the tracker supplies the crop / RoI geometry, so training sees what tracking sees
+        self.geo = MDNetTracker(dataclasses.replace(params, profile="fast"), seed=seed)
+        self.net: MDNet = self.geo.net
+        self.net.reset_branches(len(domains), torch.Generator().manual_seed(seed))
+        train_conv = params.pre_ft_layers == "conv,fc"
+        for block in (self.net.conv1, self.net.conv2, self.net.conv3):
+            for t in block.parameters():
+                t.requires_grad_(train_conv)
+        self.params = [t for t in self.net.parameters() if t.requires_grad]
+        self.momentum = [torch.zeros_like(t) for t in self.params]
+        self.rng = np.random.default_rng(seed)
+        self.perms: dict[int, list[int]] = {}
+        self.k = 0
+        self.elapsed = 0.0
+        self.eval_rows: list[dict[str, float]] = []
+        self.best_auc = -1.0
+
+    # --- state ---------------------------------------------------------------------------
+
+    def state(self) -> dict[str, Any]:
+        return {"net": self.net.state_dict(), "momentum": self.momentum, "k": self.k,
+                "elapsed": self.elapsed, "rng": self.rng.bit_generator.state,
+                "torch_rng": torch.get_rng_state(), "perms": self.perms,
+                "eval_rows": self.eval_rows, "best_auc": self.best_auc,
+                "domains": [d.name for d in self.domains]}
+
+    def load(self, st: dict[str, Any]) -> None:
+        if st["domains"] != [d.name for d in self.domains]:
+            raise ValueError(f"{self.out.with_suffix('.ckpt')}: checkpoint was trained on "
+                             "other domains; remove it or train without --resume")
+        self.net.load_state_dict(st["net"])
+        self.momentum = st["momentum"]
+        self.k = st["k"]
+        self.elapsed = st["elapsed"]
+        self.rng.bit_generator.state = st["rng"]
+        torch.set_rng_state(st["torch_rng"])
+        self.perms = st["perms"]
+        self.eval_rows = st["eval_rows"]
+        self.best_auc = st["best_auc"]
+
+    # --- one domain iteration ------------------------------------------------------------
+
+    def _frames(self, d: int) -> list[int]:
+        dom = self.domains[d]
+        picked: list[int] = []
+        while len(picked) < min(self.p.pre_batch_frames, len(dom.usable)):
+            perm = self.perms.get(d)
+            if not perm:
+                perm = [int(i) for i in self.rng.permutation(dom.usable)]
+            picked.append(perm.pop())
+            self.perms[d] = perm
+        return picked
+
+    def _batch(self, d: int) -> tuple[torch.Tensor, torch.Tensor]:
+        p, dom, geo = self.p, self.domains[d], self.geo
+        pos_f, neg_f = [], []
+        for i in self._frames(d):
+            image = dom.frame(i)
+            box = dom.boxes[i]
+            wh = (image.shape[1], image.shape[0])
+            geo.img_wh = wh
+            pos = gen_samples("gaussian", box, p.pre_batch_pos, self.rng, wh, p.pre_trans_pos,
+                              p.pre_scale_pos, p.pre_aspect, overlap=p.pre_overlap_pos,
+                              min_size=p.sample_min_size)
+            neg = gen_samples("uniform", box, p.pre_batch_neg, self.rng, wh, p.pre_trans_neg,
+                              p.pre_scale_neg, p.pre_aspect, overlap=p.pre_overlap_neg,
+                              min_size=p.sample_min_size)
+            if len(pos) == 0 or len(neg) == 0:
+                continue
+            jitter = p.jitter_scale_base ** float(np.clip(3 * self.rng.standard_normal(), -2, 2))
+            sc = geo._scene(geo._scene_box(neg, clamp=False), box[2:], jitter)
+            x = geo._to_tensor([geo._crop(image, sc)])
+            with torch.set_grad_enabled(p.pre_ft_layers == "conv,fc"):
+                fmap = self.net.features(x)
+            both = geo._pool(fmap, np.concatenate([pos, neg]), sc)
+            pos_f.append(both[:len(pos)])
+            neg_f.append(both[len(pos):])
+        if not pos_f:
+            return torch.zeros(0, 4608), torch.zeros(0, 4608)
+        return torch.cat(pos_f), torch.cat(neg_f)
+
+    def step_domain(self, d: int) -> dict[str, float]:
+        p = self.p
+        pos, neg = self._batch(d)
+        if len(pos) == 0:
+            return {"loss": float("nan"), "cls": float("nan"), "inst": float("nan"),
+                    "prec": float("nan")}
+        self.net.train()
+        logits_all = self.net.fc_all_branches(torch.cat([pos, neg]))  # (N, K, 2)
+        own = logits_all[:, d]
+        if p.loss == "focal":
+            cls = focal_loss(own[:len(pos)], own[len(pos):], p.focal_gamma, p.focal_alpha,
+                             p.focal_reduction)
+        else:
+            cls = binary_loss(own[:len(pos)], own[len(pos):])
+        inst = torch.zeros(())
+        if p.inst_alpha > 0 and len(self.domains) > 1:
+            others = [o for o in self.rng.permutation(len(self.domains)) if o != d]
+            others_t = torch.as_tensor(others[:max(1, p.inst_max_domains - 1)])
+            inst = instance_loss(logits_all[:len(pos)], d, others_t)
+        loss = cls + p.inst_alpha * inst
+        loss.backward()
+        with torch.no_grad():
+            score = own[:, 1] - own[:, 0]
+            top = torch.topk(score, len(pos)).indices
+            prec = float((top < len(pos)).float().mean())
+        return {"loss": loss.item(), "cls": cls.item(), "inst": inst.item(), "prec": prec}
+
+    def apply_step(self) -> None:
+        p = self.p
+        torch.nn.utils.clip_grad_norm_(self.params, p.grad_clip)
+        with torch.no_grad():
+            for t, buf in zip(self.params, self.momentum, strict=True):
+                if t.grad is None:
+                    continue
+                g = t.grad.add(t, alpha=p.w_decay)
+                buf.mul_(p.momentum).add_(g)
+                t.add_(buf, alpha=-p.pre_lr)
+                t.grad = None
+
+    # --- evaluation against the random-conv control --------------------------------------
+
+    def evaluate(self, root: Path, frames: int, weights: str) -> float:
+        from stt_mdnet.evaluate import load_otb_dir, run_frames, success_auc
+        from stt_mdnet.tracker import MDNetTracker
+
+        aucs = []
+        params = dataclasses.replace(self.p, profile="fast", weights=weights).with_profile("fast")
+        for seq_dir in sorted(q for q in root.iterdir() if (q / "groundtruth_rect.txt").exists()):
+            files, gt = load_otb_dir(seq_dir, frames or None)
+            with torch.random.fork_rng(devices=[]):
+                boxes, _, _ = run_frames(MDNetTracker(params, seed=0), files, gt[0])
+            aucs.append(success_auc(boxes, gt))
+        return float(np.mean(aucs)) if aucs else float("nan")
+
+
+def _plot(csv_path: Path, png: Path, x: str, ys: list[str], title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    df = pd.read_csv(csv_path)
+    if df.empty:
+        return
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for y in ys:
+        series = df[y].rolling(max(1, len(df) // 50), min_periods=1).mean() \
+            if x == "iteration" else df[y]
+        ax.plot(df[x], series, label=y, marker="" if x == "iteration" else "o")
+    ax.set_xlabel(x)
+    ax.set_title(title)
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+
+
+def train(dataset: Any, out: Path, params: MDNetParams, seed: int = 0,
+          epochs: int | None = None, resume: bool = False, progress: bool = True) -> None:
+    """``stt-bench train`` entry point: multi-domain training; see the module docstring.
+
+    ``epochs`` = cycles over all domains (default ``params.pre_n_cycles``);
+    ``params.pre_max_minutes`` > 0 stops earlier, after that much training time.
+    """
+    from stt_bench import load_dataset
+
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    domains = collect_domains(dataset)
+    for extra in [e for e in params.pre_extra_datasets.split(",") if e]:
+        domains += collect_domains(load_dataset(extra))
+    if not domains:
+        raise ValueError(f"dataset {getattr(dataset, 'name', dataset)!r} has no sequence with "
+                         "two or more usable frames to train on")
+    torch.manual_seed(seed)
+    tr = _Trainer(domains, out, params, seed, progress)
+    ckpt = out.with_suffix(".ckpt")
+    if resume and ckpt.exists():
+        tr.load(torch.load(ckpt, map_location="cpu", weights_only=False))
+    n_cycles = epochs if epochs is not None else params.pre_n_cycles
+    total = n_cycles * len(domains)
+    log_path = out.with_suffix(".csv")
+    eval_path = out.with_suffix(".eval.csv")
+    new_log = not (resume and log_path.exists() and tr.k > 0)
+    log = log_path.open("w" if new_log else "a", newline="")
+    writer = csv.writer(log)
+    if new_log:
+        writer.writerow(["iteration", "domain", "elapsed_s", "loss", "cls", "inst", "prec"])
+    eval_root = Path(params.pre_eval_root).expanduser() if params.pre_eval_root else None
+    meta = {"command": f"stt-bench train --dataset {getattr(dataset, 'name', '?')}",
+            "seed": seed, "domains": len(domains), "params": dataclasses.asdict(params),
+            "torch": torch.__version__}
+
+    def save(tag: str = "") -> None:
+        save_weights(out, tr.net.shared_state(), {**meta, "iterations": tr.k,
+                                                  "training_time_s": round(tr.elapsed, 1),
+                                                  "tag": tag})
+        torch.save(tr.state(), ckpt)
+
+    def run_eval() -> None:
+        if eval_root is None:
+            return
+        if not tr.eval_rows:  # the control, once
+            ctrl = tr.evaluate(eval_root, params.pre_eval_frames, "random")
+            tr.eval_rows.append({"elapsed_s": 0.0, "iteration": 0, "auc": ctrl,
+                                 "control_auc": ctrl})
+        save("eval")
+        auc = tr.evaluate(eval_root, params.pre_eval_frames, str(out))
+        tr.eval_rows.append({"elapsed_s": round(tr.elapsed, 1), "iteration": tr.k, "auc": auc,
+                             "control_auc": tr.eval_rows[0]["control_auc"]})
+        if auc > tr.best_auc:
+            tr.best_auc = auc
+            save_weights(out.with_suffix(".best.pt"), tr.net.shared_state(),
+                         {**meta, "iterations": tr.k, "training_time_s": round(tr.elapsed, 1),
+                          "eval_auc": auc, "control_auc": tr.eval_rows[0]["control_auc"]})
+        with eval_path.open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(tr.eval_rows[0]))
+            w.writeheader()
+            w.writerows(tr.eval_rows)
+        _plot(eval_path, out.with_suffix(".eval.png"), "elapsed_s", ["auc", "control_auc"],
+              "success AUC on held-out real sequences")
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, initial=min(tr.k, total), desc="train", unit="domain")
+    last_ckpt = last_eval = tr.elapsed
+    if tr.k == 0 and eval_root is not None:
+        run_eval()
+    while tr.k < total:
+        if params.pre_max_minutes > 0 and tr.elapsed >= params.pre_max_minutes * 60:
+            break
+        t0 = time.perf_counter()
+        d = tr.k % len(domains)
+        stats = tr.step_domain(d)
+        tr.k += 1
+        if tr.k % max(1, params.pre_seqbatch) == 0 or tr.k == total:
+            tr.apply_step()
+        tr.elapsed += time.perf_counter() - t0
+        writer.writerow([tr.k, domains[d].name, round(tr.elapsed, 2)]
+                        + [round(stats[k], 5) for k in ("loss", "cls", "inst", "prec")])
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(loss=f"{stats['loss']:.4f}", prec=f"{stats['prec']:.2f}")
+        if tr.elapsed - last_ckpt >= params.pre_ckpt_every_s:
+            log.flush()
+            save()
+            last_ckpt = tr.elapsed
+        if eval_root is not None and tr.elapsed - last_eval >= params.pre_eval_every_s:
+            run_eval()
+            last_eval = tr.elapsed
+    if bar is not None:
+        bar.close()
+    log.close()
+    save("final")
+    if eval_root is not None:
+        run_eval()
+    _plot(log_path, out.with_suffix(".loss.png"), "iteration", ["loss", "cls", "inst"],
+          "multi-domain training loss")
+    summary = {"iterations": tr.k, "training_time_s": round(tr.elapsed, 1),
+               "eval": tr.eval_rows, "best_auc": tr.best_auc}
+    out.with_suffix(".json").write_text(json.dumps({**meta, **summary}, indent=2) + "\n")

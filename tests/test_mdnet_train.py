@@ -1,0 +1,84 @@
+"""stt_mdnet offline multi-domain training on tiny in-memory sequences (fast)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from stt_mdnet.config import OursParams
+from stt_mdnet.weights import load_shared, random_shared
+
+
+@dataclass
+class _Seq:
+    name: str
+    images: list[np.ndarray]
+    ground_truth: np.ndarray
+    image_size: tuple[int, int] = (96, 72)
+    meta: dict = field(default_factory=dict)
+
+    def frame(self, i: int) -> np.ndarray:
+        return self.images[i]
+
+
+def _dataset(n_domains: int = 3, n_frames: int = 4) -> list[_Seq]:
+    rng = np.random.default_rng(0)
+    seqs = []
+    for d in range(n_domains):
+        colour = rng.uniform(0, 255, 3)
+        images, boxes = [], []
+        for i in range(n_frames):
+            img = rng.uniform(60, 120, (72, 96, 3))
+            x, y = 20 + 4 * i + d, 18 + 2 * i
+            img[y:y + 20, x:x + 24] = colour
+            images.append(img.astype(np.uint8))
+            boxes.append([x, y, 24, 20])
+        seqs.append(_Seq(f"dom{d}", images, np.asarray(boxes, dtype=float)))
+    return seqs
+
+
+def _params(**kw: object) -> OursParams:
+    base = dict(weights="random", pre_batch_frames=2, pre_batch_pos=8, pre_batch_neg=16,
+                pre_seqbatch=2, pre_lr=1e-3, pre_ckpt_every_s=1e9)
+    base.update(kw)
+    return OursParams(**base)  # type: ignore[arg-type]
+
+
+def test_train_writes_weights_log_and_resumes(tmp_path: Path) -> None:
+    from stt_mdnet.train import train
+
+    torch.set_num_threads(1)
+    out = tmp_path / "ours.pt"
+    train(dataset=_dataset(), out=out, params=_params(), seed=0, epochs=2, resume=False,
+          progress=False)
+    for suffix in (".pt", ".ckpt", ".csv", ".loss.png", ".json"):
+        assert out.with_suffix(suffix).exists(), suffix
+    rows = out.with_suffix(".csv").read_text().splitlines()
+    assert len(rows) == 1 + 6  # header + 2 cycles x 3 domains
+    losses = [float(r.split(",")[3]) for r in rows[1:]]
+    assert all(np.isfinite(losses))
+    trained = load_shared(out)
+    start = random_shared(0)
+    assert not torch.allclose(trained["conv1.0.weight"], start["conv1.0.weight"], atol=1e-4)
+    # resume continues the count where it stopped and appends to the log
+    train(dataset=_dataset(), out=out, params=_params(), seed=0, epochs=3, resume=True,
+          progress=False)
+    rows = out.with_suffix(".csv").read_text().splitlines()
+    assert len(rows) == 1 + 9
+    assert [r.split(",")[0] for r in rows[-3:]] == ["7", "8", "9"]
+
+
+def test_fc_only_training_keeps_conv(tmp_path: Path) -> None:
+    from stt_mdnet.train import train
+
+    out = tmp_path / "fc.pt"
+    train(dataset=_dataset(2, 3), out=out, params=_params(pre_ft_layers="fc", loss="ce",
+                                                          inst_alpha=0.1),
+          seed=1, epochs=1, resume=False, progress=False)
+    trained, start = load_shared(out), random_shared(0)
+    # fp16 storage: equal to the start within half-precision rounding
+    assert torch.allclose(trained["conv2.0.weight"], start["conv2.0.weight"], rtol=1e-3,
+                          atol=1e-4)
+    assert not torch.allclose(trained["fc4.0.weight"], start["fc4.0.weight"], atol=1e-5)
