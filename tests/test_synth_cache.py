@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -61,7 +62,7 @@ def test_written_preset_is_stt_layout_and_loads_back(cache_dir: Path) -> None:
     assert len(rows) == 5 and all(len(r.split(",")) == 4 for r in rows)
     assert (seq_dir / "attrs.txt").read_text() == "DEF, SV\n"
     header = (seq_dir / "frame_attributes.csv").read_text().splitlines()[0]
-    assert header == "frame," + ",".join(CHALLENGES)
+    assert header == ",".join(CHALLENGES)
     ds = load_generated(root)
     assert ds.names() == ["a", "b"] and ds.precision_threshold == 50.0
     assert ds.splits == {"train": ["a"], "test": ["b"]}
@@ -199,6 +200,23 @@ def test_plugin_contributes_the_three_datasets() -> None:
     assert {"stt-synth", "stt-synth-full", "stt-stills"} <= set(specs)
     assert specs["stt-synth"].precision_threshold == 50.0
     assert not specs["stt-synth"].needs_root
+
+
+def test_the_stt_layout_loader_reads_a_generated_preset(cache_dir: Path, tmp_path: Path
+                                                        ) -> None:
+    stt = pytest.importorskip("stt_bench.datasets.stt")
+    out = generate_preset(tiny_preset(), tmp_path / "stt", progress=False)
+    ours = load_generated(out)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # it notes that 96x64 is not STT's 1920x1080
+        theirs = stt.load_stt(out)
+    assert sorted(theirs.names()) == sorted(ours.names())
+    for seq in ours:
+        other = theirs[seq.name]
+        np.testing.assert_array_equal(other.ground_truth, seq.ground_truth)
+        assert set(other.attributes) == set(seq.attributes)
+        for code, flags in seq.frame_attributes.items():
+            np.testing.assert_array_equal(other.frame_attributes[code], flags)
 
 
 def test_plugin_loads_a_generated_root(cache_dir: Path, tmp_path: Path) -> None:

@@ -6,7 +6,7 @@ Layout of a generated preset (readable by any OTB/STT toolkit)::
     DIR/<subset>/<seq>/img/0001.jpg ...   1920x1080 baseline JPEG frames
     DIR/<subset>/<seq>/groundtruth_rect.txt   x,y,w,h per line, 1-based, comma-separated
     DIR/<subset>/<seq>/attrs.txt          the sequence's attribute codes ("IV, SV, MB")
-    DIR/<subset>/<seq>/frame_attributes.csv   frame,IV,BC,DEF,OCC,IPR,SV,OPR,MB with 0/1 rows
+    DIR/<subset>/<seq>/frame_attributes.csv   IV,BC,DEF,OCC,IPR,SV,OPR,MB then a 0/1 row per frame
     DIR/<subset>/<seq>/meta.json          tool, split, seed, scene settings
     DIR/checksums.sha256                  sha256 of every other file; written last, atomically
 
@@ -59,7 +59,7 @@ __all__ = [
 # Bump whenever a change to the renderer or the presets changes any output byte. The key also
 # hashes the generator's own source files, so an edit regenerates even if nobody bumps this.
 GENERATOR_VERSION = "2"
-_SOURCES = ("render.py", "tools.py", "presets.py", "stills.py")
+_SOURCES = ("render.py", "tools.py", "presets.py", "stills.py", "cache.py")
 MANIFEST = "checksums.sha256"
 _STAMP = ".verified"  # not in the manifest: a stat fingerprint of the last full check
 ENV_CACHE = "STT_BENCH_CACHE"
@@ -172,10 +172,10 @@ def write_dataset(out: Path, info: dict, jobs: list[SequenceJob], codes: tuple[s
             gt = "".join(",".join(_fmt(v) for v in row) + "\n" for row in gt_arr)
             put(f"{base}/groundtruth_rect.txt", gt.encode())
             put(f"{base}/attrs.txt", (", ".join(attrs) + "\n").encode())
-            lines = [",".join(("frame",) + codes)]
+            # header of codes, then one 0/1 row per frame (the format the OTB/STT loaders read)
+            lines = [",".join(codes)]
             for i in range(len(gt_arr)):
-                lines.append(",".join([str(i + 1)] + [str(int(frame_attrs[c][i]))
-                                                      for c in codes]))
+                lines.append(",".join(str(int(frame_attrs[c][i])) for c in codes))
             put(f"{base}/frame_attributes.csv", ("\n".join(lines) + "\n").encode())
             put(f"{base}/meta.json", json.dumps(meta, indent=1, sort_keys=True).encode())
     finally:
@@ -273,8 +273,9 @@ def _read_sequence(root: Path, entry: dict) -> Sequence:
     attrs = tuple(a.strip() for a in (folder / "attrs.txt").read_text().split(",") if a.strip())
     fa_path = folder / "frame_attributes.csv"
     lines = fa_path.read_text().splitlines()
-    header = lines[0].split(",")[1:]
-    table = np.array([[int(v) for v in ln.split(",")[1:]] for ln in lines[1:]], dtype=bool)
+    header = [c for c in lines[0].split(",") if c]
+    table = np.array([[int(v) for v in ln.split(",") if v] for ln in lines[1:]],
+                     dtype=bool).reshape(len(lines) - 1, len(header))
     if table.shape != (n, len(header)):
         raise DatasetError(f"{fa_path}: expected {n} rows of {len(header)} flags")
     meta = json.loads((folder / "meta.json").read_text())
