@@ -74,6 +74,7 @@ def test_raising_tracker_is_recorded_and_the_run_goes_on(toy_root: Path, tmp_pat
         assert (tmp_path / "toy" / "toy-raise" / f"{seq}.txt").is_file()
         assert (tmp_path / "toy" / "toy-static" / f"{seq}.txt").is_file()
     assert "toy-raise failed on toy01" in proc.stderr
+    assert "toy-raise*" in proc.stdout and "1 failed (toy01)" in proc.stdout  # report marks it
     # NaN boxes are stored as returned and counted.
     assert "nan" in (tmp_path / "toy" / "toy-raise" / "toy00.txt").read_text().splitlines()[2]
     manifest = json.loads((tmp_path / "toy" / "toy-raise" / "run.json").read_text())
