@@ -156,11 +156,15 @@ def _wander(rng: np.random.Generator, n: int, lo: float, hi: float, seg: tuple[i
 
 def _windows(rng: np.random.Generator, n: int, count: int, frac: tuple[float, float]
              ) -> list[tuple[int, int]]:
-    """Non-overlapping event windows after the first 15% of the sequence."""
+    """Non-overlapping event windows after the first 15% of the sequence.
+
+    ``frac`` is a fraction of the sequence up to 150 frames: an event lasts as long in a long
+    video as in a short one (long videos get more events instead).
+    """
     out: list[tuple[int, int]] = []
     slot = (n - int(0.15 * n)) / count
     for k in range(count):
-        length = max(6, int(rng.uniform(*frac) * n))
+        length = max(6, int(rng.uniform(*frac) * min(n, 150)))
         length = min(length, max(4, int(slot) - 2))
         lo = int(0.15 * n + k * slot)
         start = lo + int(rng.integers(0, max(1, int(slot) - length)))
@@ -529,7 +533,7 @@ def _plan(cfg: SceneConfig, rng: np.random.Generator) -> dict:
     occluder = cfg.occluder or str(rng.choice(["instrument", "flap", "smoke"]))
     occ: dict = {}
     if "OCC" in ch:
-        wins = _windows(rng, n, int(rng.integers(1, 3)), (0.16, 0.26))
+        wins = _windows(rng, n, int(rng.integers(1, 3)) + n // 300, (0.16, 0.26))
         near = _pulse(n, wins, ramp=0.35)
         occ = {"kind": occluder, "windows": wins, "near": near}
         side = rng.uniform(0, 2 * np.pi)
