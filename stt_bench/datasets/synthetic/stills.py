@@ -2,9 +2,10 @@
 
 A crop of one photo (the target) moves, scales and rotates smoothly over another photo (the
 background, itself drifting and zooming like a camera), with an exact box. The crop is blended,
-never pasted: a feathered alpha with a smooth, irregular rim, the patch's colour pulled towards
-the background's, the same blur and the same sensor noise over the whole frame, so that hard
-paste edges cannot become a shortcut for a learned tracker.
+never pasted: a feathered alpha with a smooth, irregular rim, the patch's colour statistics
+pulled towards the background's, a Poisson-like smooth colour offset that matches the patch's
+border to the background under it, then the same blur and sensor noise over the whole frame,
+so that hard paste edges cannot become a shortcut for a learned tracker.
 
 scikit-image is in the optional ``train`` extra and imported only when photos are needed.
 """
@@ -161,6 +162,7 @@ def render_still_sequence(config: StillsConfig, index: int
     scale = base * np.exp(_ease(n, rng, -0.45, 0.45)[:, 0])
     angle = _ease(n, rng, -0.6, 0.6)[:, 0] * (1.0 if rng.random() < 0.6 else 0.2)
     centre = _ease(n, rng, 0.25, 0.75, 2) * (w, h)
+    seam = rng.uniform(0.3, 0.7)  # strength of the seam matching
     blur_sigma = rng.uniform(0.0, 1.0)
     noise_sigma = rng.uniform(1.0, 4.0)
     gain = _ease(n, rng, 0.85, 1.15)[:, 0]
@@ -190,9 +192,18 @@ def render_still_sequence(config: StillsConfig, index: int
             m[:, 2] -= (x0, y0)
             warped = cv2.warpAffine(premult, m, (int(x1 - x0), int(y1 - y0)),
                                     flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-            a[y0:y1, x0:x1] = warped[..., 3:] / 255.0
+            pa = warped[..., 3:] / 255.0
+            a[y0:y1, x0:x1] = pa
             roi = frame[y0:y1, x0:x1]
-            roi[...] = roi * (1 - a[y0:y1, x0:x1]) + warped[..., :3]
+            col = warped[..., :3] / np.maximum(pa, 1e-3)
+            # Poisson-like seam matching: a smooth colour offset, interpolated inwards from
+            # the rim, that brings the patch's border to the background's colour there
+            rim = (4.0 * pa * (1.0 - pa))[..., 0]
+            sigma = 0.2 * float(max(x1 - x0, y1 - y0))
+            num = cv2.GaussianBlur((roi - col) * rim[..., None], (0, 0), sigma)
+            den = cv2.GaussianBlur(rim, (0, 0), sigma)[..., None] + 1e-3
+            col = col + seam * num / den
+            roi[...] = roi * (1 - pa) + col * pa
         if blur_sigma > 0.3:
             frame = cv2.GaussianBlur(frame, (0, 0), blur_sigma)
         sy, sx = shifts[i]
