@@ -28,30 +28,39 @@ from stt_bench.datasets.synthetic.render import encode_jpeg, render_sequence_det
 
 
 class _MemorySequence:
-    """Just what run() needs: frames (JPEG bytes), ground truth, name, attributes."""
+    """Just what run() needs: frames (decoded once, already downscaled), ground truth."""
 
-    def __init__(self, name: str, jpegs: list[bytes], gt: np.ndarray,
+    prescaled = True
+
+    def __init__(self, name: str, frames: list[np.ndarray], gt: np.ndarray,
                  attributes: tuple[str, ...]) -> None:
-        self.name, self.jpegs, self.ground_truth, self.attributes = name, jpegs, gt, attributes
+        self.name, self.frames, self.ground_truth, self.attributes = name, frames, gt, attributes
 
     def __len__(self) -> int:
         return len(self.ground_truth)
 
     def read(self, i: int) -> np.ndarray:
-        return cv2.imdecode(np.frombuffer(self.jpegs[i], np.uint8), cv2.IMREAD_COLOR)
+        return self.frames[i]
 
 
-def _in_memory(preset: str, split: str, names: list[str]):  # noqa: ANN202 - a generator
+def _in_memory(preset: str, split: str, names: list[str], scale: float):  # noqa: ANN202
     for plan in get_preset(preset).sequences:
         if plan.split != split or (names and plan.name not in names):
             continue
-        jpegs: list[bytes] = []
+        frames: list[np.ndarray] = []
+
+        def sink(i: int, f: np.ndarray, frames: list[np.ndarray] = frames) -> None:
+            # through the same JPEG bytes the cache would hold, then downscaled once
+            img = cv2.imdecode(np.frombuffer(encode_jpeg(f), np.uint8), cv2.IMREAD_COLOR)
+            if scale != 1.0:
+                img = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+            frames.append(img)
+
         t = time.process_time()
-        r = render_sequence_detailed(plan.config, plan.seed,
-                                     sink=lambda i, f, j=jpegs: j.append(encode_jpeg(f)))
-        print(f"  (rendered {plan.name}: {len(jpegs)} frames, "
+        r = render_sequence_detailed(plan.config, plan.seed, sink=sink)
+        print(f"  (rendered {plan.name}: {len(frames)} frames, "
               f"{time.process_time() - t:.1f} s CPU)", flush=True)
-        yield _MemorySequence(plan.name, jpegs, r.ground_truth, plan.config.challenges)
+        yield _MemorySequence(plan.name, frames, r.ground_truth, plan.config.challenges)
 
 
 def auc(pred: np.ndarray, gt: np.ndarray) -> float:
@@ -80,7 +89,7 @@ def run(seq: Sequence | _MemorySequence, name: str, max_frames: int,
     spent = 0.0
     for i in range(n):
         img = seq.read(i) if hasattr(seq, "read") else cv2.imread(str(seq.frames[i]))
-        if scale != 1.0:
+        if scale != 1.0 and not getattr(seq, "prescaled", False):
             img = cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
         t = time.perf_counter()
         if i == 0:
@@ -108,7 +117,7 @@ def main() -> None:
     cv2.setNumThreads(1)
     wanted = [s for s in args.sequences.split(",") if s]
     if args.in_memory:
-        ds = _in_memory(args.preset, args.split, wanted)
+        ds = _in_memory(args.preset, args.split, wanted, args.scale)
     else:
         ds = load_generated(ensure_preset(args.preset)).select(names=wanted or None,
                                                                split=args.split)
