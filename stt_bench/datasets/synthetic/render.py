@@ -272,7 +272,6 @@ class _Instrument:
     pitch: np.ndarray  # n, foreshortening along the axis (1 = in the image plane)
     width: np.ndarray  # n, foreshortening across the axis
     jaw: np.ndarray  # n, jaw opening (radians)
-    visible: np.ndarray | None = None  # n bool; None: always drawn
 
 
 def _fill(img: np.ndarray, polys: list[np.ndarray], offset: np.ndarray, color: float | tuple,
@@ -354,7 +353,7 @@ def _draw_instrument(inst: _Instrument, i: int, r0: float, gain: float, size: tu
     allp = np.concatenate(head_polys)
     hx0, hy0 = np.floor(allp.min(axis=0)).astype(int) - pad
     hx1, hy1 = np.ceil(allp.max(axis=0)).astype(int) + pad + 1
-    # the visible part of the shaft: clip its axis segment to the frame (Liang-Barsky)
+    # the layer covers the shaft's and the head's extent, clipped to the frame
     sx = np.concatenate([shaft[:, 0], [hx0, hx1]])
     sy = np.concatenate([shaft[:, 1], [hy0, hy1]])
     x0, y0 = max(0, int(np.floor(sx.min())) - pad), max(0, int(np.floor(sy.min())) - pad)
@@ -429,7 +428,6 @@ def _fit(rng: np.random.Generator, p: np.ndarray, dist: float, centre: np.ndarra
         q = p + dist * np.array([np.cos(ang), np.sin(ang)])
         if (((q - centre) / half) ** 2).sum() <= 1.0:
             return q
-        qd = float(np.hypot(*(q - p)))
         q = centre + (q - centre) / max(1.0, float(np.sqrt((((q - centre) / half) ** 2).sum())))
         qd = float(np.hypot(*(q - p)))
         if qd > best_d:
@@ -551,8 +549,7 @@ def _plan(cfg: SceneConfig, rng: np.random.Generator) -> dict:
             opos = tip_mid + ax * lam[:, None] + nrm * (lateral * head_len)[:, None]
             above.append(_Instrument(tool, "occluder", shaft_rgb, opos, th_o,
                                      scale * rng.uniform(0.9, 1.2), np.ones(n), np.ones(n),
-                                     np.full(n, 0.3 if tool in JAWED else 0.0),
-                                     visible=None))
+                                     np.full(n, 0.3 if tool in JAWED else 0.0)))
         elif occluder == "flap":
             depth = rng.uniform(0.05, 0.45)
             dist = (1.0 - near) * 2.2 + near * depth
