@@ -118,6 +118,12 @@ def test_sampler_is_exact_and_subpixel() -> None:
     np.testing.assert_allclose(s.sample(30.0, 20.0, 20, 10, 20, 10), img[15:25, 20:40])
     half = (img[15:25, 20:40] + img[15:25, 21:41]) / 2
     np.testing.assert_allclose(s.sample(30.5, 20.0, 20, 10, 20, 10), half, atol=1e-6)
+    # shrinking 4x reads a pyrDown level: a linear ramp must still be sampled where it is
+    yy, xx = np.mgrid[0:200, 0:300].astype(np.float32)
+    ramp = Sampler(xx * 0.5 + yy * 0.25)
+    for shrink in (1, 2, 4, 8):
+        out = ramp.sample(150.0, 100.0, 16 * shrink, 16 * shrink, 16, 16)
+        assert abs(out[7:9, 7:9].mean() - (149.5 * 0.5 + 99.5 * 0.25)) < 1e-3
     # far outside: the border is repeated, never an error
     assert s.sample(-100.0, -100.0, 30, 30, 15, 15).shape == (15, 15)
 

@@ -64,10 +64,12 @@ class Sampler:
         image, level = self._level(level)
         f = 2.0**level
         ax, ay = w / out_w / f, h / out_h / f
-        # output pixel j (centre j + 0.5) <- region x = cx - w/2 + (j + 0.5) w / out_w,
-        # which in the level's pixel-index coordinates is x / f - 0.5
-        m = np.array([[ax, 0.0, (cx - w / 2.0) / f + 0.5 * ax - 0.5],
-                      [0.0, ay, (cy - h / 2.0) / f + 0.5 * ay - 0.5]])
+        # Output pixel j (centre j + 0.5) <- frame x = cx - w/2 + (j + 0.5) w / out_w. pyrDown
+        # centres its pixel i on the finer pixel 2i, so level L holds frame x at continuous
+        # (x + (f - 1) / 2) / f, i.e. pixel index (x + (f - 1) / 2) / f - 0.5.
+        shift = (f - 1.0) / (2.0 * f) - 0.5
+        m = np.array([[ax, 0.0, (cx - w / 2.0) / f + 0.5 * ax + shift],
+                      [0.0, ay, (cy - h / 2.0) / f + 0.5 * ay + shift]])
         return cv2.warpAffine(image, m, (out_w, out_h),
                               flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                               borderMode=cv2.BORDER_REPLICATE)
