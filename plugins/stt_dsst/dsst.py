@@ -133,8 +133,10 @@ class DSSTTracker(Tracker):
         self.resize = min(1.0, float(np.sqrt(p.translation_model_max_area / area)))
         c = p.cell_size
         model = np.floor(self.base_sz * (1.0 + p.padding) * self.resize)
-        # whole cells, at least 2 per side
-        self.window_cells = np.maximum(np.floor(model / c), 2).astype(int)  # (wc, hc)
+        # Whole cells, at least 2 per side, rounded up to a size with only small prime
+        # factors: the DFT of 93 x 108 (31 is prime) was 3x slower than that of 96 x 108.
+        self.window_cells = np.array([cv2.getOptimalDFTSize(int(v)) for v in
+                                      np.maximum(np.floor(model / c), 2)])  # (wc, hc)
         self.window_px = self.window_cells * c  # (w, h) model pixels
         wc, hc = (int(v) for v in self.window_cells)
         self.cos_window = np.outer(hann(hc), hann(wc))
