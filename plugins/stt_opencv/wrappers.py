@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, fields
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import cv2
 import numpy as np
@@ -147,7 +147,7 @@ class KCFParams:
     output_sigma_factor: float = 1.0 / 16.0  # label sigma relative to the target size
     resize: bool = True  # shrink large patches to max_patch_size pixels
     max_patch_size: int = 80 * 80
-    features: str = "gray+cn"  # "gray", "cn" or "gray+cn" (cn = Color Names)
+    features: Literal["gray", "cn", "gray+cn"] = "gray+cn"  # cn = Color Names
     compress_feature: bool = True  # PCA-compress the colour features
     compressed_size: int = 2
     pca_learning_rate: float = 0.15

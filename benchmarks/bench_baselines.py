@@ -1,0 +1,107 @@
+"""Success AUC and FPS of baseline trackers on OTB-format folders and registered datasets.
+
+    python benchmarks/bench_baselines.py --trackers dsst,kcf,csrt,mosse \
+        --otb ../shared/data/otb-sample [--dataset stt-synth --split test] [--threads 1]
+
+Success AUC = mean over the 21 thresholds 0, 0.05, ..., 1 of the fraction of frames with
+IoU > t (frame 1 counted with the ground truth, as in OTB). FPS = (N - 1) / (sum of update()
+times); frame decoding is not timed. Frames are decoded once per sequence and kept in memory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+import stt_bench
+from stt_bench.boxes import iou
+
+THRESHOLDS = np.linspace(0.0, 1.0, 21)
+
+
+def read_otb_folder(folder: Path) -> tuple[list[Path], np.ndarray]:
+    """Frames and ground truth of one OTB-layout folder (comma/tab/space separated GT)."""
+    gt_file = folder / "groundtruth_rect.txt"
+    rows = []
+    for n, line in enumerate(gt_file.read_text().splitlines(), 1):
+        if not line.strip():
+            continue
+        parts = [p for p in re.split(r"[,\s]+", line.strip()) if p]
+        if len(parts) != 4:
+            raise ValueError(f"{gt_file}:{n}: expected 4 numbers x,y,w,h, got {line!r}")
+        rows.append([float(p) for p in parts])
+    frames = sorted((folder / "img").glob("*.jpg")) + sorted((folder / "img").glob("*.png"))
+    gt = np.asarray(rows, dtype=np.float64)[: len(frames)]  # Human3: only the first frames
+    return frames[: len(gt)], gt
+
+
+def success_auc(pred: np.ndarray, gt: np.ndarray) -> float:
+    ov = iou(pred, gt)
+    ov[np.isnan(gt).any(axis=1)] = np.nan
+    ov = ov[~np.isnan(ov)]
+    return float(np.mean([(ov > t).mean() for t in THRESHOLDS]))
+
+
+def run_one(name: str, images: list[np.ndarray], gt: np.ndarray, seed: int = 0
+            ) -> tuple[float, float]:
+    tracker = stt_bench.load_tracker(name, seed=seed)
+    tracker.init(images[0], gt[0])
+    boxes = [gt[0]]
+    spent = 0.0
+    for image in images[1:]:
+        t0 = time.perf_counter()
+        out = tracker.update(image)
+        spent += time.perf_counter() - t0
+        boxes.append(np.asarray(out[0] if isinstance(out, tuple) else out, dtype=np.float64))
+    return success_auc(np.asarray(boxes), gt), (len(images) - 1) / max(spent, 1e-9)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trackers", default="dsst,kcf,csrt,mosse")
+    ap.add_argument("--otb", type=Path, default=None, help="folder of OTB-layout sequences")
+    ap.add_argument("--dataset", default=None, help="a registered dataset, e.g. stt-synth")
+    ap.add_argument("--split", default=None)
+    ap.add_argument("--threads", type=int, default=1, help="cv2.setNumThreads (0: default)")
+    args = ap.parse_args()
+    if args.threads:
+        cv2.setNumThreads(args.threads)
+    names = [t for t in args.trackers.split(",") if t]
+    seqs: list[tuple[str, list[Path] | list[np.ndarray], np.ndarray]] = []
+    if args.otb is not None:
+        folders = [p for p in args.otb.iterdir() if (p / "groundtruth_rect.txt").exists()]
+        for folder in sorted(folders):
+            frames, gt = read_otb_folder(folder)
+            seqs.append((folder.name, frames, gt))
+    if args.dataset:
+        ds = stt_bench.load_dataset(args.dataset)
+        if args.split:
+            ds = ds.select(split=args.split)
+        for s in ds:
+            seqs.append((s.name, [s.frame(i) for i in range(len(s))], s.ground_truth))
+    print("| sequence | frames | size | " + " | ".join(f"{n} AUC | {n} FPS" for n in names) + " |")
+    print("|---" * (3 + 2 * len(names)) + "|")
+    totals = {n: [] for n in names}
+    for seq_name, frames, gt in seqs:
+        images = [f if isinstance(f, np.ndarray) else stt_bench.datasets.base.read_rgb(f)
+                  for f in frames]
+        h, w = images[0].shape[:2]
+        cells = []
+        for n in names:
+            auc, fps = run_one(n, images, gt)
+            totals[n].append((auc, fps))
+            cells.append(f"{auc:.3f} | {fps:.0f}")
+        print(f"| {seq_name} | {len(images)} | {w}x{h} | " + " | ".join(cells) + " |", flush=True)
+    if seqs:
+        mean = " | ".join(f"{np.mean([a for a, _ in totals[n]]):.3f} | "
+                          f"{np.mean([f for _, f in totals[n]]):.0f}" for n in names)
+        print(f"| **mean** | | | {mean} |")
+
+
+if __name__ == "__main__":
+    main()
