@@ -135,7 +135,7 @@ def test_follows_translating_target(name: str) -> None:
     assert iou(boxes, gt).mean() > 0.5
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", ["dsst", "fdsst"])  # mosse-np has no scale estimate
 @pytest.mark.parametrize("zoom", [1.5, 1.0 / 1.5])
 def test_scale_follows_zoom(name: str, zoom: float) -> None:
     frames, gt = zoom_sequence(zoom=zoom)
