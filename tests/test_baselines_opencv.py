@@ -113,3 +113,14 @@ def test_bad_init_box() -> None:
     frames, _ = translating_sequence(n=1)
     with pytest.raises(ValueError, match="w, h > 0"):
         tracker.init(frames[0], np.array([10.0, 10.0, 0.0, 5.0]))
+
+
+@pytest.mark.parametrize(
+    "name", [n for n in NAMES if wrappers.TRACKER_CLASSES[n].deterministic])
+def test_reruns_repeat(name: str) -> None:
+    """Every tracker not marked otherwise gives the same boxes twice (MIL and TLD: OpenCV's
+    samplers ignore cv2.setRNGSeed, see docs/trackers.md)."""
+    frames, gt = translating_sequence(n=12)
+    a, _ = run(name, frames, gt)
+    b, _ = run(name, frames, gt)
+    np.testing.assert_array_equal(a, b)

@@ -54,8 +54,12 @@ class OpenCVTracker(Tracker):
 
     cv_name: ClassVar[str] = ""
     cv_fields: ClassVar[dict[str, str | None]] = {}
-    #: Trackers whose OpenCV implementation draws random numbers (seeded from ``seed``).
+    #: Trackers whose OpenCV implementation may draw random numbers: OpenCV's RNG is seeded
+    #: from ``seed`` before they start.
     uses_rng: ClassVar[bool] = False
+    #: False where reruns differ even so (OpenCV's MIL and TLD samplers do not take their
+    #: randomness from cv2.setRNGSeed; nothing in the Python API reaches it).
+    deterministic: ClassVar[bool] = True
     backend: ClassVar[str] = ""
 
     def __init__(self, params: Any | None = None, seed: int = 0) -> None:
@@ -232,12 +236,13 @@ class MILParams:
 
 
 class MILTracker(OpenCVTracker):
-    """MIL (OpenCV): online multiple-instance boosting on Haar-like features."""
+    """MIL (OpenCV): online multiple-instance boosting on Haar-like features; not reproducible."""
 
     name = "mil"
     Params = MILParams
     cv_name = "MIL"
     uses_rng = True
+    deterministic = False
     cv_fields: ClassVar[dict[str, str | None]] = {
         "sampler_init_in_radius": "samplerInitInRadius",
         "sampler_init_max_neg_num": "samplerInitMaxNegNum",
@@ -297,12 +302,13 @@ class MedianFlowTracker(OpenCVTracker):
 
 
 class TLDTracker(OpenCVTracker):
-    """TLD (OpenCV legacy; Kalal et al., TPAMI 2012): tracking-learning-detection."""
+    """TLD (OpenCV legacy): tracking-learning-detection (Kalal et al.); not reproducible."""
 
     name = "tld"
     Params = NoCVParams
     cv_name = "TLD"
     uses_rng = True
+    deterministic = False
 
 
 @dataclass(frozen=True)
