@@ -145,11 +145,14 @@ def test_scale_follows_zoom(name: str, zoom: float) -> None:
     assert iou(boxes, gt).mean() > 0.7
 
 
-def test_deterministic_and_large_target_downsampled() -> None:
+@pytest.mark.parametrize("name", NAMES)
+def test_deterministic(name: str) -> None:
     frames, gt = translating_sequence(n=10)
-    a = run(make("dsst"), frames, gt)
-    b = run(make("dsst"), frames, gt)
-    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(run(make(name), frames, gt), run(make(name), frames, gt))
+
+
+def test_large_target_downsampled() -> None:
+    frames, gt = translating_sequence(n=10)
     small = make("dsst", translation_model_max_area="400")
     boxes = run(small, frames, gt)
     assert small.resize < 1.0 and iou(boxes, gt).mean() > 0.5
