@@ -172,8 +172,8 @@ def test_official_layout_loader(tmp_path: Path) -> None:
 def test_params_profiles_and_overrides() -> None:
     fast, faithful = MDNetParams(), MDNetParams(profile="faithful")
     assert faithful.batch_neg_cand == 1024 and faithful.n_replicates == 100
-    assert faithful.maxiter_init == 50 and faithful.jitter and not faithful.collect_from_map
-    assert fast.collect_from_map and fast.batch_neg_cand < 1024
+    assert faithful.maxiter_init == 50 and faithful.jitter and faithful.collect_mode == "scene"
+    assert fast.collect_mode == "map" and fast.batch_neg_cand < 1024
     assert fast.with_profile("faithful") == faithful
     spec = TrackerSpec(name="ours", factory=lambda p, s: None, params=OursParams)  # type: ignore
     p = build_params(spec, {"n_samples": "128", "profile": "faithful", "batch_neg_cand": "512",

@@ -18,7 +18,7 @@ __all__ = ["PROFILES", "MDNetParams", "OursNoInstParams", "OursParams", "RTMDNet
 #: Values of the profile-dependent fields. ``faithful`` = RT-MDNet's tracker.py / options.py.
 PROFILES: dict[str, dict[str, Any]] = {
     "faithful": {
-        "collect_from_map": False,   # second conv pass on a ~460 px scene for training samples
+        "collect_mode": "scene",     # second conv pass on a ~460 px scene for training samples
         "batch_neg_cand": 1024,      # hard-negative mining candidates
         "crop_quantum": 1,           # exact crop size int(scene * 107 / target)
         "n_replicates": 100,         # first-frame replicate crops at 192 px
@@ -27,19 +27,27 @@ PROFILES: dict[str, dict[str, Any]] = {
         "maxiter_update": 15,
         "collect_interval": 1,
         "n_bbreg": 1000,
+        "n_neg_init": 5000,
+        "fc_bf16": False,
+        "train_bf16": False,
+        "conv_bf16": False,
         "channels_last": False,
     },
     "fast": {
-        "collect_from_map": True,    # spec 12.1: training samples from the scoring feature map
+        "collect_mode": "map",       # spec 12.1: training samples from the scoring feature map
         "batch_neg_cand": 256,       # spec 12.2
         "crop_quantum": 16,          # spec 12.4: few fixed crop sizes (oneDNN re-primes per shape)
         "n_replicates": 0,           # spec 12.5: replicate crops are the first frame's main cost
         "jitter": False,             # one first-frame scene instead of seven
         "maxiter_init": 30,          # "original = 30" (RT options.py comment; MATLAB MDNet)
         "maxiter_update": 10,        # MATLAB MDNet's value
-        "collect_interval": 1,
+        "collect_interval": 2,       # spec 12.3: collect every 2nd successful frame
         "n_bbreg": 500,
-        "channels_last": False,
+        "n_neg_init": 2000,          # 30 iterations x 256 candidates draw ~7.7k anyway
+        "fc_bf16": True,             # bf16 matmuls for scoring / mining (no-grad passes)
+        "train_bf16": True,          # bf16 matmuls in online fine-tuning (fp32 weights)
+        "conv_bf16": True,           # conv1-3 in bf16 (AVX512-BF16 here), channels-last
+        "channels_last": True,
     },
 }
 
@@ -80,12 +88,18 @@ class MDNetParams:
     jitter_scale_base: float = 1.1
     crop_quantum: int | None = None
     channels_last: bool | None = None
+    #: conv1-3 of tracking in bfloat16 (autocast; the offline trainer always uses fp32)
+    conv_bf16: bool | None = None
 
     # --- batches -------------------------------------------------------------------------
     batch_pos: int = 32
     batch_neg: int = 96
     batch_neg_cand: int | None = None
     batch_test: int = 256
+    #: run the no-grad fc passes (candidate scoring, hard-negative mining) in bfloat16
+    fc_bf16: bool | None = None
+    #: online fine-tuning forward/backward under bf16 autocast (weights and steps stay fp32)
+    train_bf16: bool | None = None
 
     # --- candidates ----------------------------------------------------------------------
     n_samples: int = 256
@@ -121,7 +135,7 @@ class MDNetParams:
     lr_init: float = 1e-4
     maxiter_init: int | None = None
     n_pos_init: int = 500
-    n_neg_init: int = 5000
+    n_neg_init: int | None = None
     overlap_pos_init: tuple[float, float] = (0.7, 1.0)
     overlap_neg_init: tuple[float, float] = (0.0, 0.5)
     n_replicates: int | None = None
@@ -142,7 +156,10 @@ class MDNetParams:
     n_neg_update: int = 200
     overlap_pos_update: tuple[float, float] = (0.7, 1.0)
     overlap_neg_update: tuple[float, float] = (0.0, 0.3)
-    collect_from_map: bool | None = None
+    #: where update samples get features: "scene" = a new conv pass on the negatives' scene
+    #: (RT), "map" = the scoring feature map, "candidates" = reuse the scored candidates
+    #: (IoU-labelled against the new box: no extra RoIAlign)
+    collect_mode: Literal["scene", "map", "candidates"] | None = None
     collect_interval: int | None = None
 
     # --- schedule ------------------------------------------------------------------------

@@ -18,7 +18,7 @@ from stt_mdnet.bbreg import BBoxRegressor
 from stt_mdnet.config import MDNetParams
 from stt_mdnet.losses import binary_loss, focal_loss
 from stt_mdnet.network import MDNet, roi_align_ada
-from stt_mdnet.sampling import gen_samples
+from stt_mdnet.sampling import gen_samples, iou_one
 from stt_mdnet.weights import shared_for
 
 __all__ = ["MDNetTracker"]
@@ -183,7 +183,11 @@ class MDNetTracker(Tracker):
 
     @torch.no_grad()
     def _features(self, image: np.ndarray, sc: _Scene) -> torch.Tensor:
-        return self.net.features(self._to_tensor([self._crop(image, sc)]))
+        return self._conv(self._to_tensor([self._crop(image, sc)]))
+
+    def _conv(self, x: torch.Tensor) -> torch.Tensor:
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bool(self.params.conv_bf16)):
+            return self.net.features(x).float()
 
     # --- online learning -------------------------------------------------------------------
 
@@ -192,6 +196,9 @@ class MDNetTracker(Tracker):
         groups = [(self.fc_params, lr),
                   ([self.net.branch_weight, self.net.branch_bias], lr * p.lr_mult_fc6)]
         return _SGD(groups, momentum=p.momentum, weight_decay=p.w_decay)
+
+    def _autocast(self) -> torch.autocast:
+        return torch.autocast("cpu", dtype=torch.bfloat16, enabled=bool(self.params.fc_bf16))
 
     def _loss(self, pos_logits: torch.Tensor, neg_logits: torch.Tensor) -> torch.Tensor:
         p = self.params
@@ -231,14 +238,16 @@ class MDNetTracker(Tracker):
             cand = neg[neg_idx[it * n_cand:(it + 1) * n_cand]]
             if n_cand > p.batch_neg:
                 self.net.eval()
-                with torch.no_grad():
-                    score = torch.cat([self.net.fc(cand[s:s + p.batch_test])[:, 1]
+                with torch.no_grad(), self._autocast():
+                    score = torch.cat([self.net.fc(cand[s:s + p.batch_test])[:, 1].float()
                                        for s in range(0, len(cand), p.batch_test)])
                 nb = cand[torch.topk(score, min(p.batch_neg, len(cand))).indices]
             else:
                 nb = cand
             self.net.train()
-            logits = self.net.fc(torch.cat([pb, nb]))
+            with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bool(p.train_bf16)):
+                logits = self.net.fc(torch.cat([pb, nb]))
+            logits = logits.float()
             loss = self._loss(logits[:len(pb)], logits[len(pb):])
             opt.zero_grad()
             loss.backward()
@@ -346,7 +355,7 @@ class MDNetTracker(Tracker):
             scenes.append(sc)
             crops.append(self._crop(image, sc))
         with torch.no_grad():
-            fmaps = self.net.features(self._to_tensor(crops))
+            fmaps = self._conv(self._to_tensor(crops))
             for i, sc in enumerate(scenes):
                 ps = gen_samples("gaussian", target, p.replicate_n_pos, self.rng, wh,
                                  p.trans_pos, p.scale_pos, overlap=p.overlap_pos_init,
@@ -378,7 +387,8 @@ class MDNetTracker(Tracker):
         fmap = self._features(image, sc)
         with torch.inference_mode():
             feats = self._pool(fmap, cands, sc)
-            logits = self.net.fc(feats)
+            with self._autocast():
+                logits = self.net.fc(feats).float()
             scores = logits[:, 1] - logits[:, 0] if p.score_mode == "margin" else logits[:, 1]
         top = torch.topk(scores, p.top_k).indices.numpy()
         score = float(scores[top].mean())
@@ -391,7 +401,7 @@ class MDNetTracker(Tracker):
             result = self.bbreg.predict(feats[torch.from_numpy(top)], cands[top], wh).mean(0)
 
         if success and self.frame_idx % max(1, p.collect_interval) == 0:
-            self._collect(image, fmap, sc)
+            self._collect(image, fmap, sc, cands, feats)
         if not success:  # short-term update: recent positives only
             self._train(self.opt_update, self.pos_mem.flat, self.neg_mem.flat,
                         p.maxiter_update, self.pos_mem.rows(p.n_frames_short),
@@ -401,11 +411,21 @@ class MDNetTracker(Tracker):
                         p.maxiter_update, self.pos_mem.rows(), self.neg_mem.rows())
         return result, score
 
-    def _collect(self, image: np.ndarray, fmap: torch.Tensor, sc: _Scene) -> None:
-        """Training samples around the new target: from the scoring map or a new scene."""
+    def _collect(self, image: np.ndarray, fmap: torch.Tensor, sc: _Scene,
+                 cands: np.ndarray, cand_feats: torch.Tensor) -> None:
+        """Training samples around the new target (spec 6.3 step 5), per ``collect_mode``."""
         p = self.params
         wh = self.img_wh
-        trans_neg = p.trans_neg_map if p.collect_from_map else p.trans_neg_update
+        if p.collect_mode == "candidates":
+            r = iou_one(cands, self.target)
+            pos_i = np.flatnonzero((r >= p.overlap_pos_update[0]) & (r <= p.overlap_pos_update[1]))
+            neg_i = np.flatnonzero((r >= p.overlap_neg_update[0]) & (r <= p.overlap_neg_update[1]))
+            if len(pos_i) and len(neg_i):
+                feats = cand_feats.clone()  # an inference tensor -> a normal one
+                self.pos_mem.append(feats[torch.from_numpy(pos_i[:p.n_pos_update])])
+                self.neg_mem.append(feats[torch.from_numpy(neg_i[:p.n_neg_update])])
+            return
+        trans_neg = p.trans_neg_map if p.collect_mode == "map" else p.trans_neg_update
         pos = gen_samples("gaussian", self.target, p.n_pos_update, self.rng, wh, p.trans_pos,
                           p.scale_pos, overlap=p.overlap_pos_update, min_size=p.sample_min_size)
         neg = gen_samples("uniform", self.target, p.n_neg_update, self.rng, wh, trans_neg,
@@ -413,7 +433,7 @@ class MDNetTracker(Tracker):
                           min_size=p.sample_min_size)
         if len(pos) == 0 or len(neg) == 0:
             return
-        if not p.collect_from_map:
+        if p.collect_mode == "scene":
             sc = self._scene(self._scene_box(neg, clamp=False), self.target[2:])
             fmap = self._features(image, sc)
         with torch.no_grad():
