@@ -34,6 +34,8 @@ __all__ = [
 ]
 
 _SPLIT = re.compile(r"[,\s]+")
+_UMASK = os.umask(0)
+os.umask(_UMASK)
 
 
 class ResultFileError(ValueError):
@@ -46,6 +48,7 @@ def atomic_write_text(path: Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; results are ordinary files
         with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
             fh.write(text)
             fh.flush()
