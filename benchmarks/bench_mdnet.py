@@ -82,6 +82,22 @@ def run(params: OursParams, frames: list[np.ndarray], gt: np.ndarray, seed: int
     return success_auc(np.asarray(boxes), gt), len(frames) / total, t_init
 
 
+def calibrate(threads: int) -> float:
+    """ms of fp32 conv1-3 on one 263x263 crop; spec section 12 measured 26.2 ms on this kind
+    of machine with 2 threads and no other load, so the ratio shows the contention."""
+    from stt_mdnet.network import MDNet
+
+    net = MDNet(1).eval()
+    x = torch.randn(1, 3, 263, 263)
+    with torch.inference_mode():
+        for _ in range(2):
+            net.features(x)
+        t0 = time.perf_counter()
+        for _ in range(5):
+            net.features(x)
+    return (time.perf_counter() - t0) / 5 * 1000
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=2)
@@ -99,6 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     seqs = sequences([s for s in args.sequences.split(",") if s], args.frames)
     print(f"threads={args.threads} weights={args.weights} frames={SIZE[0]}x{SIZE[1]} "
           f"seed={args.seed} overrides={overrides}")
+    print(f"calibration: conv1-3 fp32 on 263x263 = {calibrate(args.threads):.1f} ms "
+          "(26.2 ms unloaded, 2 threads, spec section 12)")
     rows: dict[str, list[tuple[float, float, float]]] = {p: [] for p in profiles}
     head = "".join(f" | {p + ' AUC':>13s} {'FPS':>6s} {'init s':>6s}" for p in profiles)
     print(f"{'sequence':14s} {'frames':>6s}{head}")
@@ -115,6 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         a = np.asarray(rows[prof])
         cells += f" | {a[:, 0].mean():13.3f} {a[:, 1].mean():6.1f} {a[:, 2].mean():6.2f}"
     print(f"{'mean':14s} {'':6s}{cells}")
+    print(f"calibration after: {calibrate(args.threads):.1f} ms")
     return 0
 
 

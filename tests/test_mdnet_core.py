@@ -185,3 +185,17 @@ def test_params_profiles_and_overrides() -> None:
     assert OursParams().loss == "focal" and OursParams().inst_alpha == 0.2
     assert OursParams().focal_gamma == 1.0 and OursParams().focal_alpha is None
     assert OursNoInstParams().inst_alpha == 0.0
+
+
+def test_rewritten_weights_file_is_reloaded(tmp_path: Path) -> None:
+    import os
+
+    from stt_mdnet.weights import shared_for
+
+    path = tmp_path / "ckpt.pt"
+    save_weights(path, random_shared(1))
+    first = shared_for(str(path))["conv1.0.weight"].clone()
+    save_weights(path, random_shared(2))
+    stat = path.stat()
+    os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
+    assert not torch.equal(shared_for(str(path))["conv1.0.weight"], first)

@@ -17,7 +17,7 @@ __all__ = ["WEIGHTS_DIR", "WeightsError", "load_shared", "random_shared", "resol
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 FORMAT = "stt_mdnet/1"
 
-_cache: dict[tuple[str, int], dict[str, torch.Tensor]] = {}
+_cache: dict[tuple[str, int], dict[str, torch.Tensor]] = {}  # (file stamp, seed)
 
 
 class WeightsError(ValueError):
@@ -130,7 +130,9 @@ def save_weights(path: str | Path, shared: dict[str, torch.Tensor],
 def shared_for(name: str, init_seed: int = 0) -> dict[str, torch.Tensor]:
     """Cached conv1-fc5 tensors for a weights name / path (``random`` -> seeded control)."""
     path = resolve_weights(name)
-    key = (str(path) if path is not None else "random", init_seed)
+    # a rewritten file (the trainer's checkpoints) must not be served from the cache
+    stamp = f"{path}:{path.stat().st_mtime_ns}:{path.stat().st_size}" if path else "random"
+    key = (stamp, init_seed)
     if key not in _cache:
         _cache[key] = random_shared(init_seed) if path is None else load_shared(path)
     return _cache[key]
