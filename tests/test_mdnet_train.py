@@ -82,3 +82,25 @@ def test_fc_only_training_keeps_conv(tmp_path: Path) -> None:
     assert torch.allclose(trained["conv2.0.weight"], start["conv2.0.weight"], rtol=1e-3,
                           atol=1e-4)
     assert not torch.allclose(trained["fc4.0.weight"], start["fc4.0.weight"], atol=1e-5)
+
+
+def test_train_evaluates_against_random_control(tmp_path: Path) -> None:
+    import cv2
+    from stt_mdnet.train import train
+
+    seq = _dataset(1, 5)[0]
+    root = tmp_path / "otb" / "Toy"
+    (root / "img").mkdir(parents=True)
+    for i, img in enumerate(seq.images):
+        cv2.imwrite(str(root / "img" / f"{i + 1:04d}.jpg"), img[:, :, ::-1])
+    (root / "groundtruth_rect.txt").write_text(
+        "\n".join(",".join(str(int(v)) for v in b) for b in seq.ground_truth) + "\n")
+    out = tmp_path / "ev.pt"
+    params = _params(pre_eval_root=str(tmp_path / "otb"), pre_eval_every_s=1e9,
+                     maxiter_init=3, n_neg_init=300, n_bbreg=50, maxiter_update=2)
+    train(dataset=_dataset(2, 3), out=out, params=params, seed=0, epochs=1, resume=False,
+          progress=False)
+    rows = out.with_suffix(".eval.csv").read_text().splitlines()
+    assert rows[0] == "elapsed_s,iteration,auc,control_auc"
+    assert len(rows) == 1 + 3  # control, start, final
+    assert out.with_suffix(".best.pt").exists() and out.with_suffix(".eval.png").exists()

@@ -76,7 +76,7 @@ class _Trainer:
         self.seed = seed
         self.progress = progress
         # the tracker supplies the crop / RoI geometry, so training sees what tracking sees
-        self.geo = MDNetTracker(dataclasses.replace(params, profile="fast"), seed=seed)
+        self.geo = MDNetTracker(params, seed=seed)
         self.net: MDNet = self.geo.net
         self.net.reset_branches(len(domains), torch.Generator().manual_seed(seed))
         train_conv = params.pre_ft_layers == "conv,fc"
@@ -202,7 +202,7 @@ class _Trainer:
         from stt_mdnet.tracker import MDNetTracker
 
         aucs = []
-        params = dataclasses.replace(self.p, profile="fast", weights=weights).with_profile("fast")
+        params = dataclasses.replace(self.p, weights=weights)
         for seq_dir in sorted(q for q in root.iterdir() if (q / "groundtruth_rect.txt").exists()):
             files, gt = load_otb_dir(seq_dir, frames or None)
             with torch.random.fork_rng(devices=[]):
