@@ -44,8 +44,8 @@ PROFILES: dict[str, dict[str, Any]] = {
         "collect_interval": 2,       # spec 12.3: collect every 2nd successful frame
         "n_bbreg": 500,
         "n_neg_init": 2000,          # 30 iterations x 256 candidates draw ~7.7k anyway
-        "fc_bf16": True,             # bf16 matmuls for scoring / mining (no-grad passes)
-        "train_bf16": True,          # bf16 matmuls in online fine-tuning (fp32 weights)
+        "fc_bf16": False,            # bf16 scoring / mining lost Crossing (76 fails vs 1)
+        "train_bf16": False,         # likewise (measured together with fc_bf16)
         "conv_bf16": True,           # conv1-3 in bf16 (AVX512-BF16 here), channels-last
         "channels_last": True,
     },
