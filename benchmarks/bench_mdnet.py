@@ -4,7 +4,9 @@ Frames are 1920x1080: every sequence (../shared/data/otb-sample if present, else
 in-memory sequences) is resized to 1920x1080 in memory before timing, so the FPS is the
 1080p figure and the AUC is the sequence's own (ground truth scaled with the frames).
 Timing covers ``init`` + ``update`` only (no decoding / resizing), first frame included in
-the FPS as RT-MDNet reports it; the first frame is also shown separately.
+the FPS as RT-MDNet reports it; the first frame and the FPS of the later frames (FPS>1) are
+also shown separately. A calibration line times a fixed conv workload before and after, to
+show how loaded the machine was.
 
     .venv/bin/python benchmarks/bench_mdnet.py [--threads 2] [--profiles fast,faithful]
         [--weights ours] [--frames 0] [--sequences Couple,Crossing] [--set key=value ...]
@@ -68,7 +70,8 @@ def sequences(names: list[str] | None, max_frames: int) -> list[tuple[str, list,
 
 
 def run(params: OursParams, frames: list[np.ndarray], gt: np.ndarray, seed: int
-        ) -> tuple[float, float, float]:
+        ) -> tuple[float, float, float, float]:
+    """(AUC, FPS with the first frame, first-frame seconds, FPS of the later frames)."""
     from stt_mdnet.tracker import MDNetTracker
 
     tracker = MDNetTracker(params, seed=seed)
@@ -79,7 +82,8 @@ def run(params: OursParams, frames: list[np.ndarray], gt: np.ndarray, seed: int
     for f in frames[1:]:
         boxes.append(tracker.update(f)[0])
     total = time.perf_counter() - t0
-    return success_auc(np.asarray(boxes), gt), len(frames) / total, t_init
+    rest = (len(frames) - 1) / max(total - t_init, 1e-9)
+    return success_auc(np.asarray(boxes), gt), len(frames) / total, t_init, rest
 
 
 def calibrate(threads: int) -> float:
@@ -117,8 +121,9 @@ def main(argv: list[str] | None = None) -> int:
           f"seed={args.seed} overrides={overrides}")
     print(f"calibration: conv1-3 fp32 on 263x263 = {calibrate(args.threads):.1f} ms "
           "(26.2 ms unloaded, 2 threads, spec section 12)")
-    rows: dict[str, list[tuple[float, float, float]]] = {p: [] for p in profiles}
-    head = "".join(f" | {p + ' AUC':>13s} {'FPS':>6s} {'init s':>6s}" for p in profiles)
+    rows: dict[str, list[tuple[float, float, float, float]]] = {p: [] for p in profiles}
+    head = "".join(f" | {p + ' AUC':>13s} {'FPS':>6s} {'init s':>6s} {'FPS>1':>6s}"
+                   for p in profiles)
     print(f"{'sequence':14s} {'frames':>6s}{head}")
     for name, frames, gt in seqs:
         cells = ""
@@ -126,12 +131,13 @@ def main(argv: list[str] | None = None) -> int:
             params = build_params(spec, {**overrides, "profile": prof, "weights": args.weights})
             r = run(params, frames, gt, args.seed)
             rows[prof].append(r)
-            cells += f" | {r[0]:13.3f} {r[1]:6.1f} {r[2]:6.2f}"
+            cells += f" | {r[0]:13.3f} {r[1]:6.1f} {r[2]:6.2f} {r[3]:6.1f}"
         print(f"{name:14s} {len(frames):6d}{cells}", flush=True)
     cells = ""
     for prof in profiles:
         a = np.asarray(rows[prof])
-        cells += f" | {a[:, 0].mean():13.3f} {a[:, 1].mean():6.1f} {a[:, 2].mean():6.2f}"
+        cells += (f" | {a[:, 0].mean():13.3f} {a[:, 1].mean():6.1f} {a[:, 2].mean():6.2f} "
+                  f"{a[:, 3].mean():6.1f}")
     print(f"{'mean':14s} {'':6s}{cells}")
     print(f"calibration after: {calibrate(args.threads):.1f} ms")
     return 0
