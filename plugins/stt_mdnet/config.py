@@ -26,6 +26,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "maxiter_init": 50,
         "maxiter_update": 15,
         "collect_interval": 1,
+        "fail_update_interval": 1,   # a short-term update on every failed frame
         "n_bbreg": 1000,
         "n_neg_init": 5000,
         "fc_bf16": False,
@@ -42,6 +43,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "maxiter_init": 30,          # "original = 30" (RT options.py comment; MATLAB MDNet)
         "maxiter_update": 10,        # MATLAB MDNet's value
         "collect_interval": 2,       # spec 12.3: collect every 2nd successful frame
+        "fail_update_interval": 3,   # in a run of failed frames, update on the 1st, 4th, 7th...
         "n_bbreg": 500,
         "n_neg_init": 2000,          # 30 iterations x 256 candidates draw ~7.7k anyway
         "fc_bf16": False,            # bf16 scoring / mining lost Crossing (76 fails vs 1)
@@ -161,6 +163,11 @@ class MDNetParams:
     #: (IoU-labelled against the new box: no extra RoIAlign)
     collect_mode: Literal["scene", "map", "candidates"] | None = None
     collect_interval: int | None = None
+    #: within a run of consecutive failed frames, do the short-term update only on every
+    #: k-th one (1 = every failed frame, as RT-MDNet). Nothing is collected on failed frames,
+    #: so back-to-back updates retrain on the same memory; spacing them costs little accuracy
+    #: and bounds the time spent while the target is lost.
+    fail_update_interval: int | None = None
 
     # --- schedule ------------------------------------------------------------------------
     #: candidate score: "logit" = raw class-1 logit (RT-MDNet's tracker.py), "margin" =

@@ -327,6 +327,7 @@ class MDNetTracker(Tracker):
         self.trans = p.trans_f
         self.frame_idx = 0
         self.n_fail = 0
+        self.fail_run = 0  # consecutive failed frames up to now
 
     def _pick_pairs(self, n: int, n_scenes: int, want: int) -> tuple[np.ndarray, np.ndarray]:
         """(scene index, sample index) of ``want`` random (sample, scene) pairs."""
@@ -395,6 +396,7 @@ class MDNetTracker(Tracker):
         self.target = cands[top].mean(axis=0)
         success = score > p.success_thr
         self.n_fail += int(not success)
+        self.fail_run = 0 if success else self.fail_run + 1
         self.trans = p.trans_f if success else p.trans_f_expand
         result = self.target.copy()
         if success and p.bbreg:
@@ -402,10 +404,12 @@ class MDNetTracker(Tracker):
 
         if success and self.frame_idx % max(1, p.collect_interval) == 0:
             self._collect(image, fmap, sc, cands, feats)
-        if not success:  # short-term update: recent positives only
-            self._train(self.opt_update, self.pos_mem.flat, self.neg_mem.flat,
-                        p.maxiter_update, self.pos_mem.rows(p.n_frames_short),
-                        self.neg_mem.rows())
+        if not success:
+            if (self.fail_run - 1) % max(1, p.fail_update_interval) == 0:
+                # short-term update: recent positives only
+                self._train(self.opt_update, self.pos_mem.flat, self.neg_mem.flat,
+                            p.maxiter_update, self.pos_mem.rows(p.n_frames_short),
+                            self.neg_mem.rows())
         elif self.frame_idx % p.long_interval == 0:  # long-term update
             self._train(self.opt_update, self.pos_mem.flat, self.neg_mem.flat,
                         p.maxiter_update, self.pos_mem.rows(), self.neg_mem.rows())
