@@ -75,9 +75,13 @@ def test_params_are_parsed_by_type_and_wrong_ones_are_clear(toy_registry: Regist
 @pytest.fixture(scope="module")
 def example_installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The example third-party package, pip-installed into its own folder."""
+    import shutil
+
+    source = tmp_path_factory.mktemp("src") / EXAMPLE.name  # builds write beside the sources
+    shutil.copytree(EXAMPLE, source, ignore=shutil.ignore_patterns("build", "*.egg-info"))
     target = tmp_path_factory.mktemp("site")
     subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
-                    "--no-build-isolation", "--target", str(target), str(EXAMPLE)],
+                    "--no-build-isolation", "--target", str(target), str(source)],
                    check=True, capture_output=True, timeout=300)
     return target
 
