@@ -66,8 +66,8 @@ def run_report(dataset: Dataset, results_dir: Path, *, trackers: list[str] | Non
                log: TextIO | None = None) -> int:
     """Evaluate the results under ``results_dir`` for ``dataset`` and report them.
 
-    Prints the table in ``fmt`` to ``stream`` (``json`` without ``out`` prints only the JSON,
-    so it can be piped; otherwise the Markdown table is printed too). With ``out`` writes
+    Prints the table in ``fmt`` (only that, so any format can be piped) to ``stream``. With
+    ``out`` it also writes
     table.md/.csv/.tex/.json, the plots (PNG + PDF, unless ``plots`` is False) and index.html.
     Warnings and the list of missing results go to ``log`` (default stderr).
     Returns 0, or 1 when some tracker has failed sequences (or nothing was found).
@@ -95,13 +95,7 @@ def run_report(dataset: Dataset, results_dir: Path, *, trackers: list[str] | Non
             print(f"{name}: failed on {len(t.failed)} sequence(s) (see the .error.txt files): "
                   f"{', '.join(t.failed)}", file=log)
 
-    if fmt == "json" and out is None:
-        stream.write(format_table(result, "json"))
-    else:
-        if fmt != "md":
-            stream.write(format_table(result, fmt))
-            stream.write("\n")
-        stream.write(format_table(result, "md"))
+    stream.write(format_table(result, fmt))
     if out is not None:
         write_report(result, Path(out), dataset=dataset, found=found, plots=plots)
         print(f"report written to {Path(out) / 'index.html'}", file=log)
