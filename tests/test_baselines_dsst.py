@@ -12,32 +12,7 @@ from stt_dsst.features import Sampler, fhog, rfft2
 
 from stt_bench.boxes import iou
 from stt_bench.tracker import ParameterError, Tracker, TrackerSpec, build_params
-
-
-def textured_patch(rng: np.random.Generator, th: int, tw: int) -> np.ndarray:
-    yy, xx = np.mgrid[0:th, 0:tw]
-    patch = np.stack([128 + 100 * np.sin(xx / 3.0), 128 + 100 * np.cos(yy / 4.0),
-                      128 + 100 * np.sin((xx + yy) / 5.0)], axis=-1)
-    return np.clip(patch + rng.normal(0, 10, patch.shape), 0, 255).astype(np.uint8)
-
-
-def translating_sequence(n: int = 50, seed: int = 0) -> tuple[list[np.ndarray], np.ndarray]:
-    """A textured colour patch moving smoothly over a static noise background."""
-    rng = np.random.default_rng(seed)
-    h, w, th, tw = 240, 320, 40, 48
-    background = cv2.GaussianBlur(rng.integers(0, 256, (h, w, 3), dtype=np.uint8), (3, 3), 0)
-    patch = textured_patch(rng, th, tw)
-    t = np.arange(n)
-    xs = 80 + 80 * (1 - np.cos(np.pi * t / max(n - 1, 1)))  # 80 -> 240, smooth ease
-    ys = 100 + 30 * np.sin(2 * np.pi * t / n)
-    frames, boxes = [], []
-    for x, y in zip(xs, ys, strict=True):
-        xi, yi = int(round(x)), int(round(y))
-        frame = background.copy()
-        frame[yi:yi + th, xi:xi + tw] = patch
-        frames.append(frame)
-        boxes.append([xi, yi, tw, th])
-    return frames, np.asarray(boxes, dtype=np.float64)
+from tests.targets import textured_patch, translating_sequence
 
 
 def zoom_sequence(n: int = 50, zoom: float = 1.5, seed: int = 0

@@ -11,30 +11,9 @@ from stt_opencv import plugin, wrappers
 
 from stt_bench.boxes import iou
 from stt_bench.tracker import ParameterError, TrackerSpec, build_params
+from tests.targets import translating_sequence
 
 NAMES = list(wrappers.AVAILABLE)
-
-
-def translating_sequence(n: int = 50, seed: int = 0) -> tuple[list[np.ndarray], np.ndarray]:
-    """A textured colour patch moving smoothly over a static noise background."""
-    rng = np.random.default_rng(seed)
-    h, w, th, tw = 240, 320, 40, 48
-    background = cv2.GaussianBlur(rng.integers(0, 256, (h, w, 3), dtype=np.uint8), (3, 3), 0)
-    yy, xx = np.mgrid[0:th, 0:tw]
-    patch = np.stack([128 + 100 * np.sin(xx / 3.0), 128 + 100 * np.cos(yy / 4.0),
-                      128 + 100 * np.sin((xx + yy) / 5.0)], axis=-1)
-    patch = np.clip(patch + rng.normal(0, 10, patch.shape), 0, 255).astype(np.uint8)
-    t = np.arange(n)
-    xs = 80 + 80 * (1 - np.cos(np.pi * t / max(n - 1, 1)))  # 80 -> 240, smooth ease
-    ys = 100 + 30 * np.sin(2 * np.pi * t / n)
-    frames, boxes = [], []
-    for x, y in zip(xs, ys, strict=True):
-        xi, yi = int(round(x)), int(round(y))
-        frame = background.copy()
-        frame[yi:yi + th, xi:xi + tw] = patch
-        frames.append(frame)
-        boxes.append([xi, yi, tw, th])
-    return frames, np.asarray(boxes, dtype=np.float64)
 
 
 def run(name: str, frames: list[np.ndarray], gt: np.ndarray, **overrides: str
