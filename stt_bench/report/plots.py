@@ -82,27 +82,42 @@ def _legend(ax: plt.Axes, n: int) -> None:
                   ncol=int(math.ceil(n / 30)), handlelength=2.2)
 
 
-def success_plot(result: EvaluationResult, ax: plt.Axes | None = None,
-                 group: tuple[str, str] | None = None,
-                 styles: dict[str, dict[str, Any]] | None = None, legend: bool = True
-                 ) -> plt.Axes:
-    """Success rate vs overlap threshold; ``group`` = ("attributes", "IV") or ("subsets", k)."""
+def _curve_plot(result: EvaluationResult, ax: plt.Axes | None, group: tuple[str, str] | None,
+                styles: dict[str, dict[str, Any]] | None, legend: bool, kind: str) -> plt.Axes:
+    """The body shared by the success and precision plots; ``kind`` picks the curve."""
+    success = kind == "Success"
     with plt.rc_context(_RC):
         if ax is None:
             _, ax = plt.subplots(figsize=(5.2, 4.2))
         scores = _scores(result, group)
         styles = styles or tracker_styles(result.ranking())
-        order = sorted(scores, key=lambda n: (-scores[n].success_auc, n))
-        x = result.success_thresholds
+
+        def score(name: str) -> float:
+            return scores[name].success_auc if success else scores[name].precision
+
+        order = sorted(scores, key=lambda n: (-score(n), n))
+        x = result.success_thresholds if success else result.precision_thresholds
         for name in order:
-            ax.plot(x, scores[name].success_curve, label=f"{name} [{scores[name].success_auc:.3f}]",
-                    **styles[name])
-        ax.set(xlim=(0, 1), ylim=(0, 1), xlabel="Overlap threshold", ylabel="Success rate",
-               title=_title("Success", result, group))
+            curve = scores[name].success_curve if success else scores[name].precision_curve
+            ax.plot(x, curve, label=f"{name} [{score(name):.3f}]", **styles[name])
+        if success:
+            ax.set(xlim=(0, 1), xlabel="Overlap threshold", ylabel="Success rate")
+        else:
+            ax.axvline(result.precision_threshold, color="0.5", linewidth=0.8, linestyle=":")
+            ax.set(xlim=(0, x[-1]), xlabel="Location error threshold (px)", ylabel="Precision")
+        ax.set(ylim=(0, 1), title=_title(kind, result, group))
         ax.grid(True, alpha=0.35)
         if legend and order:
             _legend(ax, len(order))
     return ax
+
+
+def success_plot(result: EvaluationResult, ax: plt.Axes | None = None,
+                 group: tuple[str, str] | None = None,
+                 styles: dict[str, dict[str, Any]] | None = None, legend: bool = True
+                 ) -> plt.Axes:
+    """Success rate vs overlap threshold; ``group`` = ("attributes", "IV") or ("subsets", k)."""
+    return _curve_plot(result, ax, group, styles, legend, "Success")
 
 
 def precision_plot(result: EvaluationResult, ax: plt.Axes | None = None,
@@ -110,24 +125,7 @@ def precision_plot(result: EvaluationResult, ax: plt.Axes | None = None,
                    styles: dict[str, dict[str, Any]] | None = None, legend: bool = True
                    ) -> plt.Axes:
     """Precision vs location error threshold (px); legend scores at the ranking threshold."""
-    with plt.rc_context(_RC):
-        if ax is None:
-            _, ax = plt.subplots(figsize=(5.2, 4.2))
-        scores = _scores(result, group)
-        styles = styles or tracker_styles(result.ranking())
-        order = sorted(scores, key=lambda n: (-scores[n].precision, n))
-        x = result.precision_thresholds
-        for name in order:
-            ax.plot(x, scores[name].precision_curve, label=f"{name} [{scores[name].precision:.3f}]",
-                    **styles[name])
-        thr = result.precision_threshold
-        ax.axvline(thr, color="0.5", linewidth=0.8, linestyle=":")
-        ax.set(xlim=(0, x[-1]), ylim=(0, 1), xlabel="Location error threshold (px)",
-               ylabel="Precision", title=_title("Precision", result, group))
-        ax.grid(True, alpha=0.35)
-        if legend and order:
-            _legend(ax, len(order))
-    return ax
+    return _curve_plot(result, ax, group, styles, legend, "Precision")
 
 
 def _save(fig: plt.Figure, out: Path, stem: str) -> list[Path]:
