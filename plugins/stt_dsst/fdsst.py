@@ -18,13 +18,11 @@ What changes from DSST:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import cv2
 import numpy as np
 
-from stt_bench.tracker import Tracker
-from stt_dsst.dsst import _peak, as_unit, frame_sampler
+from stt_dsst.dsst import DSSTTracker, _peak, as_unit
 from stt_dsst.features import Sampler, fhog, gaussian_label, grey_cells, hann, rfft2
 
 __all__ = ["FDSSTParams", "FDSSTTracker"]
@@ -121,16 +119,11 @@ class FDSSTParams:
             raise ValueError("; ".join(problems))
 
 
-class FDSSTTracker(Tracker):
+class FDSSTTracker(DSSTTracker):
     """fDSST (Danelljan et al., TPAMI 2017): DSST with PCA-compressed features, 17 scales."""
 
     name = "fdsst"
     Params = FDSSTParams
-
-    def __init__(self, params: Any | None = None, seed: int = 0) -> None:
-        super().__init__(params, seed)
-        self.pos = np.zeros(2)
-        self.scale = 1.0
 
     def _setup(self, image_shape: tuple[int, ...], box: np.ndarray) -> None:
         p = self.params
@@ -240,16 +233,6 @@ class FDSSTTracker(Tracker):
 
     # --- Tracker API --------------------------------------------------------------------
 
-    def init(self, image: np.ndarray, box: np.ndarray) -> None:
-        box = np.asarray(box, dtype=np.float64).reshape(-1)
-        if box.shape != (4,) or not np.all(np.isfinite(box)) or box[2] <= 0 or box[3] <= 0:
-            raise ValueError(f"{self.name}: expected an initial box [x, y, w, h] with w, h > 0, "
-                             f"got {box.tolist()}")
-        self._setup(image.shape, box)
-        self.pos = box[:2] + box[2:] / 2.0
-        self.scale = 1.0
-        self._learn(frame_sampler(image, self.params.colour_hog), first=True)
-
     def _locate(self, frames: Sampler) -> float:
         p = self.params
         zf = self._project(self._translation_features(frames, self.pos, self.scale))
@@ -271,14 +254,3 @@ class FDSSTTracker(Tracker):
         best = int(np.argmax(resp))
         self.scale = float(np.clip(self.scale * self.interp_factors[best],
                                    self.min_scale, self.max_scale))
-
-    def update(self, image: np.ndarray) -> tuple[np.ndarray, float]:
-        frames = frame_sampler(image, self.params.colour_hog)
-        peak = self._locate(frames)
-        self._rescale(frames)
-        self._learn(frames, first=False)
-        return self.box(), float(np.clip(peak, 0.0, 1.0))
-
-    def box(self) -> np.ndarray:
-        size = self.base_sz * self.scale
-        return np.concatenate([self.pos - size / 2.0, size])
