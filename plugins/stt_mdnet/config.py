@@ -30,6 +30,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "n_bbreg": 1000,
         "n_neg_init": 5000,
         "fc_bf16": False,
+        "mine_bf16": False,
         "train_bf16": False,
         "conv_bf16": False,
         "channels_last": False,
@@ -41,12 +42,13 @@ PROFILES: dict[str, dict[str, Any]] = {
         "n_replicates": 0,           # spec 12.5: replicate crops are the first frame's main cost
         "jitter": False,             # one first-frame scene instead of seven
         "maxiter_init": 30,          # "original = 30" (RT options.py comment; MATLAB MDNet)
-        "maxiter_update": 10,        # MATLAB MDNet's value
+        "maxiter_update": 5,         # half of MATLAB MDNet's 10: updates were half the time
         "collect_interval": 2,       # spec 12.3: collect every 2nd successful frame
         "fail_update_interval": 3,   # in a run of failed frames, update on the 1st, 4th, 7th...
         "n_bbreg": 500,
         "n_neg_init": 2000,          # 30 iterations x 256 candidates draw ~7.7k anyway
         "fc_bf16": False,            # bf16 scoring / mining lost Crossing (76 fails vs 1)
+        "mine_bf16": True,           # ranking negatives only: 2.2x faster fc passes there
         "train_bf16": False,         # likewise (measured together with fc_bf16)
         "conv_bf16": True,           # conv1-3 in bf16 (AVX512-BF16 here), channels-last
         "channels_last": True,
@@ -100,6 +102,8 @@ class MDNetParams:
     batch_test: int = 256
     #: run the no-grad fc passes (candidate scoring, hard-negative mining) in bfloat16
     fc_bf16: bool | None = None
+    #: rank the hard-negative candidates in bfloat16 (only their order is used, not the score)
+    mine_bf16: bool | None = None
     #: online fine-tuning forward/backward under bf16 autocast (weights and steps stay fp32)
     train_bf16: bool | None = None
 

@@ -197,8 +197,10 @@ class MDNetTracker(Tracker):
                   ([self.net.branch_weight, self.net.branch_bias], lr * p.lr_mult_fc6)]
         return _SGD(groups, momentum=p.momentum, weight_decay=p.w_decay)
 
-    def _autocast(self) -> torch.autocast:
-        return torch.autocast("cpu", dtype=torch.bfloat16, enabled=bool(self.params.fc_bf16))
+    def _autocast(self, mining: bool = False) -> torch.autocast:
+        p = self.params
+        on = bool(p.fc_bf16) or (mining and bool(p.mine_bf16))
+        return torch.autocast("cpu", dtype=torch.bfloat16, enabled=on)
 
     def _loss(self, pos_logits: torch.Tensor, neg_logits: torch.Tensor) -> torch.Tensor:
         p = self.params
@@ -238,7 +240,7 @@ class MDNetTracker(Tracker):
             cand = neg[neg_idx[it * n_cand:(it + 1) * n_cand]]
             if n_cand > p.batch_neg:
                 self.net.eval()
-                with torch.no_grad(), self._autocast():
+                with torch.no_grad(), self._autocast(mining=True):
                     score = torch.cat([self.net.fc(cand[s:s + p.batch_test])[:, 1].float()
                                        for s in range(0, len(cand), p.batch_test)])
                 nb = cand[torch.topk(score, min(p.batch_neg, len(cand))).indices]
