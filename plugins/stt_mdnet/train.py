@@ -20,6 +20,8 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import shlex
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -235,6 +237,13 @@ def _plot(csv_path: Path, png: Path, x: str, ys: list[str], title: str) -> None:
     plt.close(fig)
 
 
+def _command(dataset: Any) -> str:
+    """The command line that started this training (the CLI's own argv when it did)."""
+    if Path(sys.argv[0]).name in ("stt-bench", "__main__.py"):
+        return shlex.join(["stt-bench", *sys.argv[1:]])
+    return f"stt_mdnet.train.train(dataset={getattr(dataset, 'name', '?')!r})"
+
+
 def train(dataset: Any, out: Path, params: MDNetParams, seed: int = 0,
           epochs: int | None = None, resume: bool = False, progress: bool = True) -> None:
     """``stt-bench train`` entry point: multi-domain training; see the module docstring.
@@ -267,7 +276,7 @@ def train(dataset: Any, out: Path, params: MDNetParams, seed: int = 0,
     if new_log:
         writer.writerow(["iteration", "domain", "elapsed_s", "loss", "cls", "inst", "prec"])
     eval_root = Path(params.pre_eval_root).expanduser() if params.pre_eval_root else None
-    meta = {"command": f"stt-bench train --dataset {getattr(dataset, 'name', '?')}",
+    meta = {"command": _command(dataset),
             "seed": seed, "domains": len(domains), "params": dataclasses.asdict(params),
             "torch": torch.__version__}
 
