@@ -8,8 +8,18 @@ the FPS as RT-MDNet reports it; the first frame and the FPS of the later frames 
 also shown separately. A calibration line times a fixed conv workload before and after, to
 show how loaded the machine was.
 
+The tracker is chaotic: any change of arithmetic (a profile, a seed, a thread count) can send
+one sequence from 0.7 to 0.1 AUC. So ``--seeds`` repeats every run with several seeds and the
+summary gives each variant's mean AUC over (sequence, seed) runs and the paired difference to
+the first variant with a bootstrap 95 % interval (10,000 resamples of the runs, seed 0).
+
+``--variant LABEL=PROFILE[:key=value,key=value]`` adds a variant with its own overrides (e.g.
+``--variant fast-old=fast:maxiter_update=10,mine_bf16=false``); without it the variants are
+the ``--profiles``.
+
     .venv/bin/python benchmarks/bench_mdnet.py [--threads 2] [--profiles fast,faithful]
-        [--weights ours] [--frames 0] [--sequences Couple,Crossing] [--set key=value ...]
+        [--variant ...] [--seeds 0,1,2] [--weights ours] [--frames 0]
+        [--sequences Couple,Crossing] [--set key=value ...]
 """
 
 from __future__ import annotations
@@ -102,43 +112,77 @@ def calibrate(threads: int) -> float:
     return (time.perf_counter() - t0) / 5 * 1000
 
 
+def parse_variants(profiles: str, variants: list[str]) -> list[tuple[str, str, dict[str, str]]]:
+    """(label, profile, overrides) per variant."""
+    if not variants:
+        return [(p, p, {}) for p in profiles.split(",") if p]
+    out = []
+    for v in variants:
+        label, _, rest = v.partition("=")
+        prof, _, sets = rest.partition(":")
+        if not label or prof not in ("fast", "faithful"):
+            raise SystemExit(f"--variant {v!r}: expected LABEL=fast|faithful[:key=value,...]")
+        out.append((label, prof, dict(kv.split("=", 1) for kv in sets.split(",") if kv)))
+    return out
+
+
+def paired_ci(a: np.ndarray, b: np.ndarray, n_boot: int = 10000) -> tuple[float, float, float]:
+    """mean(a - b) and its bootstrap 95 % interval over paired runs."""
+    d = a - b
+    idx = np.random.default_rng(0).integers(0, len(d), (n_boot, len(d)))
+    boot = d[idx].mean(axis=1)
+    return float(d.mean()), float(np.quantile(boot, 0.025)), float(np.quantile(boot, 0.975))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--profiles", default="fast,faithful")
+    ap.add_argument("--variant", action="append", default=[], metavar="LABEL=PROFILE[:K=V,...]")
     ap.add_argument("--weights", default="ours")
     ap.add_argument("--frames", type=int, default=0, help="frames per sequence (0 = all)")
     ap.add_argument("--sequences", default="")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", default="0", help="comma-separated tracker seeds")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     spec = TrackerSpec(name="ours", factory=lambda p, s: None, params=OursParams)  # type: ignore
     overrides = dict(kv.split("=", 1) for kv in args.set)
-    profiles = [p for p in args.profiles.split(",") if p]
+    variants = parse_variants(args.profiles, args.variant)
+    seeds = [int(s) for s in args.seeds.split(",") if s]
     seqs = sequences([s for s in args.sequences.split(",") if s], args.frames)
     print(f"threads={args.threads} weights={args.weights} frames={SIZE[0]}x{SIZE[1]} "
-          f"seed={args.seed} overrides={overrides}")
+          f"seeds={seeds} overrides={overrides}")
+    for label, prof, sets in variants:
+        print(f"variant {label}: profile={prof} {sets}")
     print(f"calibration: conv1-3 fp32 on 263x263 = {calibrate(args.threads):.1f} ms "
           "(26.2 ms unloaded, 2 threads, spec section 12)")
-    rows: dict[str, list[tuple[float, float, float, float]]] = {p: [] for p in profiles}
-    head = "".join(f" | {p + ' AUC':>13s} {'FPS':>6s} {'init s':>6s} {'FPS>1':>6s}"
-                   for p in profiles)
-    print(f"{'sequence':14s} {'frames':>6s}{head}")
+    rows: dict[str, list[tuple[float, float, float, float]]] = {v[0]: [] for v in variants}
+    head = "".join(f" | {label + ' AUC':>13s} {'FPS':>6s} {'init s':>6s} {'FPS>1':>6s}"
+                   for label, _, _ in variants)
+    print(f"{'sequence':14s} {'seed':>4s} {'frames':>6s}{head}")
     for name, frames, gt in seqs:
-        cells = ""
-        for prof in profiles:
-            params = build_params(spec, {**overrides, "profile": prof, "weights": args.weights})
-            r = run(params, frames, gt, args.seed)
-            rows[prof].append(r)
-            cells += f" | {r[0]:13.3f} {r[1]:6.1f} {r[2]:6.2f} {r[3]:6.1f}"
-        print(f"{name:14s} {len(frames):6d}{cells}", flush=True)
+        for seed in seeds:
+            cells = ""
+            for label, prof, sets in variants:
+                params = build_params(spec, {**overrides, **sets, "profile": prof,
+                                             "weights": args.weights})
+                r = run(params, frames, gt, seed)
+                rows[label].append(r)
+                cells += f" | {r[0]:13.3f} {r[1]:6.1f} {r[2]:6.2f} {r[3]:6.1f}"
+            print(f"{name:14s} {seed:4d} {len(frames):6d}{cells}", flush=True)
     cells = ""
-    for prof in profiles:
-        a = np.asarray(rows[prof])
+    for label, _, _ in variants:
+        a = np.asarray(rows[label])
         cells += (f" | {a[:, 0].mean():13.3f} {a[:, 1].mean():6.1f} {a[:, 2].mean():6.2f} "
                   f"{a[:, 3].mean():6.1f}")
-    print(f"{'mean':14s} {'':6s}{cells}")
+    print(f"{'mean':14s} {'':4s} {'':6s}{cells}")
+    ref = variants[0][0]
+    base = np.asarray(rows[ref])[:, 0]
+    for label, _, _ in variants[1:]:
+        d, lo, hi = paired_ci(base, np.asarray(rows[label])[:, 0])
+        print(f"AUC {ref} - {label}: {100 * d:+.1f} points, 95 % CI [{100 * lo:+.1f}, "
+              f"{100 * hi:+.1f}] over {len(base)} paired runs")
     print(f"calibration after: {calibrate(args.threads):.1f} ms")
     return 0
 
