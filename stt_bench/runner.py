@@ -153,8 +153,14 @@ def track_sequence(tracker: Tracker, sequence: Sequence, *, prefetch: int = 8,
 
 
 def job_seed(seed: int, tracker: str, sequence: str) -> int:
-    """A per-job seed that depends on nothing but the names: reruns and --jobs agree."""
-    return zlib.crc32(f"{seed}:{tracker}:{sequence}".encode()) & 0x7FFFFFFF
+    """A per-job seed that depends on nothing but the names: reruns and --jobs agree.
+
+    The tracker's name is deliberately not part of it: every tracker meets a sequence with the
+    same random stream (common random numbers), so two identically configured trackers give
+    identical boxes and a paired comparison measures the configuration, not the seeds.
+    """
+    del tracker
+    return zlib.crc32(f"{seed}:{sequence}".encode()) & 0x7FFFFFFF
 
 
 def _seed_everything(seed: int) -> None:

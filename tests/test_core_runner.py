@@ -116,6 +116,9 @@ def test_manifest_records_the_run(toy_registry: Registry, toy_root: Path, tmp_pa
 def test_seeds_depend_on_names_only() -> None:
     assert job_seed(0, "a", "b") == job_seed(0, "a", "b")
     assert job_seed(0, "a", "b") != job_seed(1, "a", "b")
+    assert job_seed(0, "a", "b") != job_seed(0, "a", "c")
+    # common random numbers: every tracker gets the sequence's seed
+    assert job_seed(0, "a", "b") == job_seed(0, "z", "b")
 
 
 def test_jobs_2_equals_jobs_1(toy_registry: Registry, toy_root: Path, tmp_path: Path) -> None:
