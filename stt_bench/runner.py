@@ -152,14 +152,13 @@ def track_sequence(tracker: Tracker, sequence: Sequence, *, prefetch: int = 8,
 # --- jobs --------------------------------------------------------------------------------
 
 
-def job_seed(seed: int, tracker: str, sequence: str) -> int:
+def job_seed(seed: int, sequence: str) -> int:
     """A per-job seed that depends on nothing but the names: reruns and --jobs agree.
 
     The tracker's name is deliberately not part of it: every tracker meets a sequence with the
     same random stream (common random numbers), so two identically configured trackers give
     identical boxes and a paired comparison measures the configuration, not the seeds.
     """
-    del tracker
     return zlib.crc32(f"{seed}:{sequence}".encode()) & 0x7FFFFFFF
 
 
@@ -212,7 +211,7 @@ class JobOutcome:
 def _execute_job(registry: Registry, job: JobSpec,
                  on_frame: Callable[[], None] | None = None) -> JobOutcome:
     store = ResultStore(job.results)
-    seed = job_seed(job.seed, job.tracker, job.sequence.name)
+    seed = job_seed(job.seed, job.sequence.name)
     try:
         spec = registry.tracker_spec(job.tracker)
         _seed_everything(seed)

@@ -114,11 +114,20 @@ def test_manifest_records_the_run(toy_registry: Registry, toy_root: Path, tmp_pa
 
 
 def test_seeds_depend_on_names_only() -> None:
-    assert job_seed(0, "a", "b") == job_seed(0, "a", "b")
-    assert job_seed(0, "a", "b") != job_seed(1, "a", "b")
-    assert job_seed(0, "a", "b") != job_seed(0, "a", "c")
-    # common random numbers: every tracker gets the sequence's seed
-    assert job_seed(0, "a", "b") == job_seed(0, "z", "b")
+    assert job_seed(0, "b") == job_seed(0, "b")
+    assert job_seed(0, "b") != job_seed(1, "b")
+    assert job_seed(0, "b") != job_seed(0, "c")
+
+
+def test_same_tracker_under_two_names_gives_the_same_boxes(toy_registry: Registry, toy_root: Path,
+                                                           tmp_path: Path) -> None:
+    """Common random numbers: every tracker meets a sequence with the same seed."""
+    _run(toy_registry, toy_root, tmp_path, ["toy-walk", "toy-walk-twin"])
+    boxes = [f for f in sorted((tmp_path / "toy" / "toy-walk").glob("toy*.txt"))
+             if not f.name.endswith("_time.txt")]
+    assert boxes
+    for f in boxes:
+        assert f.read_bytes() == (tmp_path / "toy" / "toy-walk-twin" / f.name).read_bytes()
 
 
 def test_jobs_2_equals_jobs_1(toy_registry: Registry, toy_root: Path, tmp_path: Path) -> None:

@@ -120,9 +120,16 @@ class Raiser(Static):
         return np.array([np.nan, 0, 0, 0]) if self.count == 2 else self.box
 
 
+class RandomWalkTwin(RandomWalk):
+    """The same tracker under another name (the runner's seeds must not depend on names)."""
+
+    name = "toy-walk-twin"
+
+
 @stt_bench.hookimpl
 def stt_bench_trackers() -> list[TrackerSpec]:
-    return [TrackerSpec.from_class(c) for c in (Static, Sleeper, RandomWalk, Raiser)]
+    return [TrackerSpec.from_class(c) for c in (Static, Sleeper, RandomWalk, RandomWalkTwin,
+                                                Raiser)]
 
 
 @stt_bench.hookimpl
