@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["as_boxes", "center_error", "iou", "polygon_to_box"]
+__all__ = ["as_boxes", "center_error", "initial_box", "iou", "polygon_to_box"]
 
 
 def as_boxes(boxes: np.ndarray | list) -> np.ndarray:
@@ -15,6 +15,15 @@ def as_boxes(boxes: np.ndarray | list) -> np.ndarray:
     if arr.ndim != 2 or arr.shape[1] != 4:
         raise ValueError(f"expected boxes of shape (N, 4), got {arr.shape}")
     return arr
+
+
+def initial_box(box: np.ndarray | list, tracker: str) -> np.ndarray:
+    """The first frame's box as a float64 [x, y, w, h], or a ValueError naming ``tracker``."""
+    box = np.asarray(box, dtype=np.float64).reshape(-1)
+    if box.shape != (4,) or not np.all(np.isfinite(box)) or box[2] <= 0 or box[3] <= 0:
+        raise ValueError(f"{tracker}: expected an initial box [x, y, w, h] with w, h > 0, "
+                         f"got {box.tolist()}")
+    return box
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -26,6 +26,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from stt_bench.boxes import initial_box
 from stt_bench.tracker import Tracker
 from stt_dsst.features import Sampler, fhog, gaussian_label, grey_cells, hann, rfft2
 
@@ -210,10 +211,7 @@ class DSSTTracker(Tracker):
     # --- Tracker API --------------------------------------------------------------------
 
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
-        box = np.asarray(box, dtype=np.float64).reshape(-1)
-        if box.shape != (4,) or not np.all(np.isfinite(box)) or box[2] <= 0 or box[3] <= 0:
-            raise ValueError(f"{self.name}: expected an initial box [x, y, w, h] with w, h > 0, "
-                             f"got {box.tolist()}")
+        box = initial_box(box, self.name)
         self._setup(image.shape, box)
         self.pos = box[:2] + box[2:] / 2.0
         self.scale = 1.0

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from stt_bench.boxes import initial_box
 from stt_bench.tracker import Tracker
 from stt_dsst.dsst import _peak, frame_sampler
 from stt_dsst.features import gaussian_label, hann
@@ -58,10 +59,7 @@ class MOSSETracker(Tracker):
     Params = MOSSEParams
 
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
-        box = np.asarray(box, dtype=np.float64).reshape(-1)
-        if box.shape != (4,) or not np.all(np.isfinite(box)) or box[2] <= 0 or box[3] <= 0:
-            raise ValueError(f"{self.name}: expected an initial box [x, y, w, h] with w, h > 0, "
-                             f"got {box.tolist()}")
+        box = initial_box(box, self.name)
         p = self.params
         self.size = box[2:4].copy()
         self.pos = box[:2] + box[2:] / 2.0

@@ -19,6 +19,7 @@ from typing import Any, ClassVar, Literal
 import cv2
 import numpy as np
 
+from stt_bench.boxes import initial_box
 from stt_bench.tracker import Tracker
 
 __all__ = ["AVAILABLE", "BACKEND", "OpenCVTracker", "TRACKER_CLASSES"]
@@ -108,10 +109,7 @@ class OpenCVTracker(Tracker):
         return tuple(float(v) for v in box)
 
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
-        box = np.asarray(box, dtype=np.float64).reshape(-1)
-        if box.shape != (4,) or not np.all(np.isfinite(box)) or box[2] <= 0 or box[3] <= 0:
-            raise ValueError(f"{self.name}: expected an initial box [x, y, w, h] with w, h > 0, "
-                             f"got {box.tolist()}")
+        box = initial_box(box, self.name)
         if self.uses_rng:
             cv2.setRNGSeed(self.seed)
         self._cv = self._create()
