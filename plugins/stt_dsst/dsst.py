@@ -126,7 +126,9 @@ class DSSTTracker(Tracker):
 
     # --- set-up -------------------------------------------------------------------------
 
-    def _setup(self, image_shape: tuple[int, ...], box: np.ndarray) -> None:
+    def _translation_window(self, box: np.ndarray) -> tuple[int, int, float]:
+        """Target size, model resize and the translation window (cells, pixels) for ``box``;
+        returns (wc, hc, target area). Shared by DSST and fDSST."""
         p = self.params
         self.base_sz = box[2:4].astype(np.float64)  # (w, h) at init, frame pixels
         area = float(np.prod(self.base_sz))
@@ -140,6 +142,12 @@ class DSSTTracker(Tracker):
                                       np.maximum(np.floor(model / c), 2)])  # (wc, hc)
         self.window_px = self.window_cells * c  # (w, h) model pixels
         wc, hc = (int(v) for v in self.window_cells)
+        return wc, hc, area
+
+    def _setup(self, image_shape: tuple[int, ...], box: np.ndarray) -> None:
+        p = self.params
+        c = p.cell_size
+        wc, hc, area = self._translation_window(box)
         self.cos_window = np.outer(hann(hc), hann(wc))
         sigma = np.sqrt(area) * self.resize * p.output_sigma_factor / c
         self.yf = np.fft.rfft2(gaussian_label((hc, wc), sigma)).astype(np.complex64)

@@ -127,17 +127,8 @@ class FDSSTTracker(DSSTTracker):
 
     def _setup(self, image_shape: tuple[int, ...], box: np.ndarray) -> None:
         p = self.params
-        self.base_sz = box[2:4].astype(np.float64)
-        area = float(np.prod(self.base_sz))
-        self.resize = min(1.0, float(np.sqrt(p.translation_model_max_area / area)))
         c = p.cell_size
-        model = np.floor(self.base_sz * (1.0 + p.padding) * self.resize)
-        # Whole cells, at least 2 per side, rounded up to a size with only small prime
-        # factors: the DFT of 93 x 108 (31 is prime) was 3x slower than that of 96 x 108.
-        self.window_cells = np.array([cv2.getOptimalDFTSize(int(v)) for v in
-                                      np.maximum(np.floor(model / c), 2)])  # (wc, hc)
-        self.window_px = self.window_cells * c
-        wc, hc = (int(v) for v in self.window_cells)
+        wc, hc, area = self._translation_window(box)
         self.cos_window = np.outer(hann(hc), hann(wc)).astype(np.float32)
         sigma = np.sqrt(area) * self.resize * p.output_sigma_factor / c
         self.yf = np.fft.rfft2(gaussian_label((hc, wc), sigma))
