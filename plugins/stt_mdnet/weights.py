@@ -131,7 +131,8 @@ def shared_for(name: str, init_seed: int = 0) -> dict[str, torch.Tensor]:
     """Cached conv1-fc5 tensors for a weights name / path (``random`` -> seeded control)."""
     path = resolve_weights(name)
     # a rewritten file (the trainer's checkpoints) must not be served from the cache
-    stamp = f"{path}:{path.stat().st_mtime_ns}:{path.stat().st_size}" if path else "random"
+    st = path.stat() if path is not None else None
+    stamp = f"{path}:{st.st_mtime_ns}:{st.st_size}" if st is not None else "random"
     key = (stamp, init_seed)
     if key not in _cache:
         _cache[key] = random_shared(init_seed) if path is None else load_shared(path)
