@@ -35,6 +35,7 @@ import torch
 from stt_mdnet.config import OursParams
 from stt_mdnet.evaluate import load_otb_dir, success_auc
 
+from stt_bench.evaluation import bootstrap_difference
 from stt_bench.tracker import TrackerSpec, build_params
 
 OTB = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "otb-sample"
@@ -126,14 +127,6 @@ def parse_variants(profiles: str, variants: list[str]) -> list[tuple[str, str, d
     return out
 
 
-def paired_ci(a: np.ndarray, b: np.ndarray, n_boot: int = 10000) -> tuple[float, float, float]:
-    """mean(a - b) and its bootstrap 95 % interval over paired runs."""
-    d = a - b
-    idx = np.random.default_rng(0).integers(0, len(d), (n_boot, len(d)))
-    boot = d[idx].mean(axis=1)
-    return float(d.mean()), float(np.quantile(boot, 0.025)), float(np.quantile(boot, 0.975))
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, default=2)
@@ -180,7 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     ref = variants[0][0]
     base = np.asarray(rows[ref])[:, 0]
     for label, _, _ in variants[1:]:
-        d, lo, hi = paired_ci(base, np.asarray(rows[label])[:, 0])
+        d, lo, hi = bootstrap_difference(base - np.asarray(rows[label])[:, 0])
         print(f"AUC {ref} - {label}: {100 * d:+.1f} points, 95 % CI [{100 * lo:+.1f}, "
               f"{100 * hi:+.1f}] over {len(base)} paired runs")
     print(f"calibration after: {calibrate(args.threads):.1f} ms")
