@@ -3,15 +3,16 @@
     python benchmarks/bench_baselines.py --trackers dsst,kcf,csrt,mosse \
         --otb ../shared/data/otb-sample [--dataset stt-synth --split test] [--threads 1]
 
-Success AUC = mean over the 21 thresholds 0, 0.05, ..., 1 of the fraction of frames with
-IoU > t (frame 1 counted with the ground truth, as in OTB). FPS = (N - 1) / (sum of update()
-times); frame decoding is not timed. Frames are decoded once per sequence and kept in memory.
+Success AUC is the core evaluator's (``stt_bench.evaluation.sequence_curves``, OTB rules:
+21 thresholds 0, 0.05, ..., 1 of the fraction of frames with IoU > t, frame 1 forced to the
+ground truth, frames without a target counted as misses). ``--otb`` folders are read by the
+core OTB loader. FPS = (N - 1) / (sum of update() times); frame decoding is not timed.
+Frames are decoded once per sequence and kept in memory.
 """
 
 from __future__ import annotations
 
 import argparse
-import re
 import time
 from pathlib import Path
 
@@ -19,32 +20,7 @@ import cv2
 import numpy as np
 
 import stt_bench
-from stt_bench.boxes import iou
-
-THRESHOLDS = np.linspace(0.0, 1.0, 21)
-
-
-def read_otb_folder(folder: Path) -> tuple[list[Path], np.ndarray]:
-    """Frames and ground truth of one OTB-layout folder (comma/tab/space separated GT)."""
-    gt_file = folder / "groundtruth_rect.txt"
-    rows = []
-    for n, line in enumerate(gt_file.read_text().splitlines(), 1):
-        if not line.strip():
-            continue
-        parts = [p for p in re.split(r"[,\s]+", line.strip()) if p]
-        if len(parts) != 4:
-            raise ValueError(f"{gt_file}:{n}: expected 4 numbers x,y,w,h, got {line!r}")
-        rows.append([float(p) for p in parts])
-    frames = sorted((folder / "img").glob("*.jpg")) + sorted((folder / "img").glob("*.png"))
-    gt = np.asarray(rows, dtype=np.float64)[: len(frames)]  # Human3: only the first frames
-    return frames[: len(gt)], gt
-
-
-def success_auc(pred: np.ndarray, gt: np.ndarray) -> float:
-    ov = iou(pred, gt)
-    ov[np.isnan(gt).any(axis=1)] = np.nan
-    ov = ov[~np.isnan(ov)]
-    return float(np.mean([(ov > t).mean() for t in THRESHOLDS]))
+from stt_bench.evaluation import sequence_curves
 
 
 def run_one(name: str, images: list[np.ndarray], gt: np.ndarray, seed: int = 0
@@ -58,7 +34,8 @@ def run_one(name: str, images: list[np.ndarray], gt: np.ndarray, seed: int = 0
         out = tracker.update(image)
         spent += time.perf_counter() - t0
         boxes.append(np.asarray(out[0] if isinstance(out, tuple) else out, dtype=np.float64))
-    return success_auc(np.asarray(boxes), gt), (len(images) - 1) / max(spent, 1e-9)
+    auc = float(sequence_curves(np.asarray(boxes), gt, "otb")["success_auc"])
+    return auc, (len(images) - 1) / max(spent, 1e-9)
 
 
 def main() -> None:
@@ -74,10 +51,8 @@ def main() -> None:
     names = [t for t in args.trackers.split(",") if t]
     seqs: list[tuple[str, list[Path] | list[np.ndarray], np.ndarray]] = []
     if args.otb is not None:
-        folders = [p for p in args.otb.iterdir() if (p / "groundtruth_rect.txt").exists()]
-        for folder in sorted(folders):
-            frames, gt = read_otb_folder(folder)
-            seqs.append((folder.name, frames, gt))
+        for s in stt_bench.load_dataset("otb", args.otb):
+            seqs.append((s.name, s.frames, s.ground_truth))
     if args.dataset:
         ds = stt_bench.load_dataset(args.dataset)
         if args.split:

@@ -33,7 +33,7 @@ import cv2
 import numpy as np
 import torch
 from stt_mdnet.config import OursParams
-from stt_mdnet.evaluate import load_otb_dir, success_auc
+from stt_mdnet.evaluate import otb_sequences, sequence_auc
 
 from stt_bench.evaluation import bootstrap_difference
 from stt_bench.tracker import TrackerSpec, build_params
@@ -65,15 +65,14 @@ def sequences(names: list[str] | None, max_frames: int) -> list[tuple[str, list,
 
     out = []
     if OTB.is_dir():
-        for d in sorted(p for p in OTB.iterdir() if p.is_dir()):
-            if names and d.name not in names:
+        for name, files, gt in otb_sequences(OTB, max_frames or None):
+            if names and name not in names:
                 continue
-            files, gt = load_otb_dir(d, max_frames or None)
             first = read_rgb(files[0])
             sx, sy = SIZE[0] / first.shape[1], SIZE[1] / first.shape[0]
             frames = [cv2.resize(read_rgb(f), SIZE, interpolation=cv2.INTER_LINEAR)
                       for f in files]
-            out.append((d.name, frames, gt * np.array([sx, sy, sx, sy])))
+            out.append((name, frames, gt * np.array([sx, sy, sx, sy])))
     if not out:
         frames, gt = synthetic(max_frames or 100)
         out.append(("synthetic-1080p", frames, gt))
@@ -94,7 +93,7 @@ def run(params: OursParams, frames: list[np.ndarray], gt: np.ndarray, seed: int
         boxes.append(tracker.update(f)[0])
     total = time.perf_counter() - t0
     rest = (len(frames) - 1) / max(total - t_init, 1e-9)
-    return success_auc(np.asarray(boxes), gt), len(frames) / total, t_init, rest
+    return sequence_auc(np.asarray(boxes), gt), len(frames) / total, t_init, rest
 
 
 def calibrate(threads: int) -> float:

@@ -7,9 +7,10 @@
 the cache would hold) instead of generating the whole preset into the cache: the way to
 measure stt-synth-full's test split without writing its 22,591 frames.
 
-Frame 1 is the ground truth (OTB one-pass); AUC = mean over 21 IoU thresholds 0, 0.05 .. 1 of
-the fraction of frames with IoU > t. ``--scale`` runs the OpenCV trackers on downscaled frames
-(boxes mapped back), as a real-time runner would at 1920x1080.
+Frame 1 is the ground truth (OTB one-pass); AUC is the core evaluator's (OTB rules: mean over
+21 IoU thresholds 0, 0.05 .. 1 of the fraction of frames with IoU > t). ``--scale`` runs the
+OpenCV trackers on downscaled frames (boxes mapped back), as a real-time runner would at
+1920x1080.
 """
 
 from __future__ import annotations
@@ -20,11 +21,11 @@ import time
 import cv2
 import numpy as np
 
-from stt_bench.boxes import iou
 from stt_bench.datasets.base import Sequence
 from stt_bench.datasets.synthetic.cache import ensure_preset, load_generated
 from stt_bench.datasets.synthetic.presets import get_preset
 from stt_bench.datasets.synthetic.render import encode_jpeg, render_sequence_detailed
+from stt_bench.evaluation import sequence_curves
 
 
 class _MemorySequence:
@@ -64,8 +65,7 @@ def _in_memory(preset: str, split: str, names: list[str], scale: float):  # noqa
 
 
 def auc(pred: np.ndarray, gt: np.ndarray) -> float:
-    ov = iou(pred, gt)
-    return float(np.mean([(ov > t).mean() for t in np.linspace(0, 1, 21)]))
+    return float(sequence_curves(pred, gt, "otb")["success_auc"])
 
 
 def make(name: str):  # noqa: ANN201

@@ -1,7 +1,8 @@
-"""Small self-contained OPE helpers for validation inside the plugin (trainer, benchmark).
+"""Validation helpers for the trainer and benchmarks/bench_mdnet.py.
 
-The project's own evaluation lives in stt_bench; this exists so training can score checkpoints
-against the random-conv control without depending on the runner.
+They run a tracker over in-memory frames without the runner (no result files, no manifest)
+but read sequences and score them with the core's loader and evaluator, so a checkpoint's AUC
+is the number `stt-bench report` would give for the same boxes.
 """
 
 from __future__ import annotations
@@ -12,35 +13,28 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["load_otb_dir", "run_frames", "success_auc"]
+__all__ = ["otb_sequences", "run_frames", "sequence_auc"]
 
 
-def success_auc(pred: np.ndarray, gt: np.ndarray) -> float:
-    """OTB success AUC: mean over thresholds 0, 0.05, ..., 1 of the fraction IoU > t."""
-    from stt_bench.boxes import iou
+def sequence_auc(pred: np.ndarray, gt: np.ndarray) -> float:
+    """Success AUC of one sequence by the core evaluator's OTB rules (frame 1 forced,
+    invalid boxes repaired, invalid ground truth counted as a miss)."""
+    from stt_bench.evaluation import sequence_curves
 
-    valid = np.all(np.isfinite(gt), axis=1)
-    r = iou(pred[valid], gt[valid])
-    thr = np.linspace(0, 1, 21)
-    return float(np.mean([(r > t).mean() for t in thr]))
+    return float(sequence_curves(pred, gt, "otb")["success_auc"])
 
 
-def load_otb_dir(seq_dir: Path, max_frames: int | None = None) -> tuple[list[Path], np.ndarray]:
-    """Frames and ground truth of one OTB-layout folder (comma, tab or space separated)."""
-    gt_path = seq_dir / "groundtruth_rect.txt"
-    rows = []
-    for i, line in enumerate(gt_path.read_text().splitlines(), 1):
-        if not line.strip():
-            continue
-        parts = line.replace(",", " ").replace("\t", " ").split()
-        if len(parts) != 4:
-            raise ValueError(f"{gt_path}:{i}: expected 4 numbers, got {line!r}")
-        rows.append([float(v) for v in parts])
-    frames = sorted((seq_dir / "img").glob("*.jpg"))
-    n = min(len(frames), len(rows))
-    if max_frames:
-        n = min(n, max_frames)
-    return frames[:n], np.asarray(rows[:n])
+def otb_sequences(root: Path, max_frames: int | None = None
+                  ) -> list[tuple[str, list[Path], np.ndarray]]:
+    """(name, frame files, ground truth) of every sequence under an OTB-layout ``root``,
+    read by the core loader (its errors name the file and line), cut to ``max_frames``."""
+    from stt_bench.datasets.otb import load_otb
+
+    out = []
+    for seq in load_otb(root, name=root.name):
+        n = min(len(seq), max_frames) if max_frames else len(seq)
+        out.append((seq.name, list(seq.frames[:n]), seq.ground_truth[:n]))
+    return out
 
 
 def run_frames(tracker: Any, frames: list[Any], gt0: np.ndarray) -> tuple[np.ndarray, float,

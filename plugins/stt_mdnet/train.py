@@ -200,16 +200,15 @@ class _Trainer:
     # --- evaluation against the random-conv control --------------------------------------
 
     def evaluate(self, root: Path, frames: int, weights: str) -> float:
-        from stt_mdnet.evaluate import load_otb_dir, run_frames, success_auc
+        from stt_mdnet.evaluate import otb_sequences, run_frames, sequence_auc
         from stt_mdnet.tracker import MDNetTracker
 
         aucs = []
         params = dataclasses.replace(self.p, weights=weights)
-        for seq_dir in sorted(q for q in root.iterdir() if (q / "groundtruth_rect.txt").exists()):
-            files, gt = load_otb_dir(seq_dir, frames or None)
+        for _, files, gt in otb_sequences(root, frames or None):
             with torch.random.fork_rng(devices=[]):
                 boxes, _, _ = run_frames(MDNetTracker(params, seed=0), files, gt[0])
-            aucs.append(success_auc(boxes, gt))
+            aucs.append(sequence_auc(boxes, gt))
         return float(np.mean(aucs)) if aucs else float("nan")
 
 
