@@ -33,7 +33,7 @@ import cv2
 import numpy as np
 import torch
 from stt_mdnet.config import OursParams
-from stt_mdnet.evaluate import otb_sequences, sequence_auc
+from stt_mdnet.evaluate import otb_sequences, run_frames, sequence_auc
 
 from stt_bench.evaluation import bootstrap_difference
 from stt_bench.tracker import TrackerSpec, build_params
@@ -84,16 +84,10 @@ def run(params: OursParams, frames: list[np.ndarray], gt: np.ndarray, seed: int
     """(AUC, FPS with the first frame, first-frame seconds, FPS of the later frames)."""
     from stt_mdnet.tracker import MDNetTracker
 
-    tracker = MDNetTracker(params, seed=seed)
-    t0 = time.perf_counter()
-    tracker.init(frames[0], gt[0])
-    t_init = time.perf_counter() - t0
-    boxes = [gt[0]]
-    for f in frames[1:]:
-        boxes.append(tracker.update(f)[0])
-    total = time.perf_counter() - t0
-    rest = (len(frames) - 1) / max(total - t_init, 1e-9)
-    return sequence_auc(np.asarray(boxes), gt), len(frames) / total, t_init, rest
+    boxes, t_init, t_frame = run_frames(MDNetTracker(params, seed=seed), frames, gt[0])
+    later = t_frame * (len(frames) - 1)
+    fps_later = (len(frames) - 1) / max(later, 1e-9)
+    return sequence_auc(boxes, gt), len(frames) / (t_init + later), t_init, fps_later
 
 
 def calibrate(threads: int) -> float:
