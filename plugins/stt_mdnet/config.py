@@ -47,9 +47,9 @@ PROFILES: dict[str, dict[str, Any]] = {
         "fail_update_interval": 3,   # in a run of failed frames, update on the 1st, 4th, 7th...
         "n_bbreg": 500,
         "n_neg_init": 2000,          # 30 iterations x 256 candidates draw ~7.7k anyway
-        "fc_bf16": False,            # bf16 scoring / mining lost Crossing (76 fails vs 1)
+        "fc_bf16": False,            # bf16 candidate scoring lost Crossing (76 fails vs 1)
         "mine_bf16": True,           # ranking negatives only: 2.2x faster fc passes there
-        "train_bf16": False,         # likewise (measured together with fc_bf16)
+        "train_bf16": False,         # with maxiter_update 12-15: +4-5 AUC points, <14 FPS
         "conv_bf16": True,           # conv1-3 in bf16 (AVX512-BF16 here), channels-last
         "channels_last": True,
     },
