@@ -199,3 +199,22 @@ def test_rewritten_weights_file_is_reloaded(tmp_path: Path) -> None:
     stat = path.stat()
     os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
     assert not torch.equal(shared_for(str(path))["conv1.0.weight"], first)
+
+
+def test_shipped_names_resolve_per_backbone() -> None:
+    from stt_mdnet.weights import WEIGHTS_DIR, resolve_weights
+
+    assert resolve_weights("ours", "vggm") == WEIGHTS_DIR / "random-conv-seed0.pt"
+    default = OursParams()
+    assert default.backbone == "mobilenetv2" and default.backbone_id == "mobilenetv2-14-s8"
+    path = resolve_weights("ours", default.backbone_id)
+    assert path is None or path.is_file()
+    with pytest.raises(WeightsError, match="mobilenetv2-7-s16.*weights=random"):
+        resolve_weights("ours", "mobilenetv2-7-s16")
+    with pytest.raises(WeightsError, match="unknown weights 'nope'.*ours"):
+        resolve_weights("nope")
+
+
+def test_backbone_choice_is_validated() -> None:
+    with pytest.raises(ValueError, match="backbone must be"):
+        OursParams(backbone="resnet")  # type: ignore[arg-type]

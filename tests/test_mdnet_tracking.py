@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -57,10 +59,26 @@ def fast_params() -> OursParams:
                       n_bbreg=200)
 
 
-def test_tracks_synthetic_textured_target(fast_params: OursParams) -> None:
+@pytest.mark.parametrize("backbone", ["mobilenetv2", "vggm"])
+def test_tracks_synthetic_textured_target(fast_params: OursParams, backbone: str) -> None:
     _, gt = _sequence()
-    boxes = _run(fast_params)
+    boxes = _run(dataclasses.replace(fast_params, backbone=backbone))
     assert iou(boxes, gt).mean() > 0.6
+
+
+def test_roi_geometry_follows_the_feature_map() -> None:
+    """RT-MDNet's RoI for VGG-M ([lo, hi - 75], unpadded convs) and the same cells'
+    receptive-field rule on padded MobileNetV2 (cell i centred on pixel 8 i)."""
+    from stt_mdnet.tracker import MDNetTracker, _Scene
+
+    box = np.array([[50.0, 40.0, 100.0, 80.0]])
+    sc = _Scene(np.array([10.0, 20.0]), np.array([1.0, 1.0]), (300, 300))
+    lo = np.array([50 - 10 - 10, 40 - 20 - 8])  # padding 1.2: 0.1 of the size each side
+    hi = np.array([50 - 10 + 110, 40 - 20 + 88])
+    for backbone, shift_lo, shift_hi in (("vggm", 0, -75), ("mobilenetv2", 37, -38)):
+        tracker = MDNetTracker(OursParams(weights="random", backbone=backbone), seed=0)
+        rois = tracker._rois(box, sc).numpy()[0]
+        assert np.allclose(rois, np.r_[lo + shift_lo, hi + shift_hi])
 
 
 def test_deterministic_under_seed(fast_params: OursParams) -> None:

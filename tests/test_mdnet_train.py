@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 from stt_mdnet.config import OursParams
 from stt_mdnet.weights import load_shared, random_shared
@@ -40,8 +41,8 @@ def _dataset(n_domains: int = 3, n_frames: int = 4) -> list[_Seq]:
 
 
 def _params(**kw: object) -> OursParams:
-    base = dict(weights="random", pre_batch_frames=2, pre_batch_pos=8, pre_batch_neg=16,
-                pre_seqbatch=2, pre_lr=1e-3, pre_ckpt_every_s=1e9)
+    base = dict(weights="random", backbone="vggm", pre_batch_frames=2, pre_batch_pos=8,
+                pre_batch_neg=16, pre_seqbatch=2, pre_lr=1e-3, pre_ckpt_every_s=1e9)
     base.update(kw)
     return OursParams(**base)  # type: ignore[arg-type]
 
@@ -82,6 +83,33 @@ def test_fc_only_training_keeps_conv(tmp_path: Path) -> None:
     assert torch.allclose(trained["conv2.0.weight"], start["conv2.0.weight"], rtol=1e-3,
                           atol=1e-4)
     assert not torch.allclose(trained["fc4.0.weight"], start["fc4.0.weight"], atol=1e-5)
+
+
+def test_training_on_the_imagenet_backbone_learns_fc_only(tmp_path: Path) -> None:
+    from stt_mdnet.train import train
+    from stt_mdnet.weights import WeightsError, build_network
+
+    params = _params(backbone="mobilenetv2", backbone_blocks=7)
+    out = tmp_path / "mnv2.pt"
+    train(dataset=_dataset(2, 3), out=out, params=params, seed=0, epochs=1, resume=False,
+          progress=False)
+    net = build_network(params)
+    saved = torch.load(out, weights_only=True)
+    assert saved["backbone"] == "mobilenetv2-7-s8" == params.backbone_id
+    assert set(saved["shared_layers"]) == set(net.shared_shapes())  # fc4-fc5 only
+    trained = load_shared(out, net.shared_shapes(), params.backbone_id)
+    start = random_shared(0, net)
+    assert not torch.allclose(trained["fc4.0.weight"], start["fc4.0.weight"], atol=1e-5)
+    # the frozen ImageNet blocks did not move (they are shared by every network)
+    from stt_backbones import FrozenMobileNetV2
+
+    fresh = FrozenMobileNetV2(7, 8, params.feat_scale)
+    assert all(torch.equal(a, b) for a, b in
+               zip(net.backbone.state_dict().values(), fresh.state_dict().values(),
+                   strict=True))
+    # a file trained on one backbone is refused by a tracker on another, naming both
+    with pytest.raises(WeightsError, match="mobilenetv2-7-s8.*vggm"):
+        load_shared(out)
 
 
 def test_train_evaluates_against_random_control(tmp_path: Path) -> None:

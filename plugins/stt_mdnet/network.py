@@ -1,8 +1,9 @@
 """RT-MDNet's network (spec section 1.1) and the adaptive RoIAlign (section 2), pure torch.
 
-Parameter names match the official ``shared_layers`` checkpoint (``conv1.0.weight`` ...
-``fc5.1.bias``); the K domain branches are one ``[K, 2, 512]`` tensor so the instance loss over
-all domains is one matmul.
+Two feature extractors feed the same fc4-fc6 head: RT-MDNet's VGG-M conv1-3 (parameter names
+of the official ``shared_layers`` checkpoint, ``conv1.0.weight`` ... ``fc5.1.bias``) or frozen
+ImageNet MobileNetV2 blocks from :mod:`stt_backbones`. The K domain branches are one
+``[K, 2, 512]`` tensor so the instance loss over all domains is one matmul.
 """
 
 from __future__ import annotations
@@ -13,7 +14,11 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["LRN", "MDNet", "SHARED_SHAPES", "roi_align_ada", "roi_align_reference"]
+__all__ = ["LRN", "MDNet", "SHARED_SHAPES", "VGGM_OFFSET", "roi_align_ada",
+           "roi_align_reference"]
+
+#: VGG-M's convolutions are unpadded: conv3 cell i is centred on crop pixel 8 i + 37.
+VGGM_OFFSET = 37.0
 
 #: The ten tensors of the official ``shared_layers`` checkpoint and their shapes (spec 9.1).
 SHARED_SHAPES: dict[str, tuple[int, ...]] = {
@@ -33,20 +38,38 @@ class LRN(nn.Module):
 
 
 class MDNet(nn.Module):
-    """conv1-3 (dilated conv3, no pool2), fc4-fc5 and ``n_branches`` fc6 domain branches."""
+    """Features (VGG-M conv1-3, or a frozen ``backbone``), fc4-fc5 and ``n_branches`` fc6
+    domain branches.
 
-    def __init__(self, n_branches: int = 1) -> None:
+    ``features`` takes RGB 0..255 and does its own normalisation (VGG-M: minus 128). The
+    feature map's geometry is ``stride`` and ``offset``: cell i is centred on crop pixel
+    ``offset + stride * i``; fc4 takes the ``in_dim = channels * 9`` pooled RoI features.
+    """
+
+    def __init__(self, n_branches: int = 1, backbone: nn.Module | None = None) -> None:
         super().__init__()
-        self.conv1 = nn.Sequential(nn.Conv2d(3, 96, 7, stride=2), nn.ReLU(), LRN(),
-                                   nn.MaxPool2d(3, 2))
-        self.conv2 = nn.Sequential(nn.Conv2d(96, 256, 5, stride=2), nn.ReLU(), LRN())
-        self.conv3 = nn.Sequential(nn.Conv2d(256, 512, 3, stride=1, dilation=3), nn.ReLU())
-        self.fc4 = nn.Sequential(nn.Linear(4608, 512), nn.ReLU())
+        if backbone is None:
+            self.conv1 = nn.Sequential(nn.Conv2d(3, 96, 7, stride=2), nn.ReLU(), LRN(),
+                                       nn.MaxPool2d(3, 2))
+            self.conv2 = nn.Sequential(nn.Conv2d(96, 256, 5, stride=2), nn.ReLU(), LRN())
+            self.conv3 = nn.Sequential(nn.Conv2d(256, 512, 3, stride=1, dilation=3), nn.ReLU())
+            self.stride, self.offset, channels = 8, VGGM_OFFSET, 512
+        else:
+            self.backbone = backbone
+            self.stride = int(backbone.stride)
+            self.offset = float(backbone.offset)
+            channels = int(backbone.channels)
+        self.in_dim = channels * 9
+        self.fc4 = nn.Sequential(nn.Linear(self.in_dim, 512), nn.ReLU())
         self.fc5 = nn.Sequential(nn.Dropout(0.5), nn.Linear(512, 512), nn.ReLU())
         self.branch_dropout = nn.Dropout(0.5)
         self.branch_weight = nn.Parameter(torch.empty(n_branches, 2, 512))
         self.branch_bias = nn.Parameter(torch.empty(n_branches, 2))
         self.reset_branches(n_branches)
+
+    @property
+    def is_vggm(self) -> bool:
+        return not hasattr(self, "backbone")
 
     def reset_branches(self, n_branches: int, generator: torch.Generator | None = None) -> None:
         """Fresh fc6 branches with nn.Linear's default init (RT leaves fc6 at the default)."""
@@ -57,24 +80,39 @@ class MDNet(nn.Module):
         self.branch_bias = nn.Parameter(b)
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
-        """conv1 -> conv3 on mean-subtracted RGB (N, 3, H, W); output stride 8."""
-        return self.conv3(self.conv2(self.conv1(x)))
+        """The feature map of RGB 0..255 crops (N, 3, H, W)."""
+        if self.is_vggm:
+            return self.conv3(self.conv2(self.conv1(x - 128.0)))
+        return self.backbone(x)
+
+    def conv_modules(self) -> list[nn.Module]:
+        """The feature layers (VGG-M conv1-3 or the backbone)."""
+        return [self.conv1, self.conv2, self.conv3] if self.is_vggm else [self.backbone]
 
     def fc(self, roi_feats: torch.Tensor, branch: int = 0) -> torch.Tensor:
-        """fc4 -> fc6 of one branch: (N, 4608) -> (N, 2) raw logits."""
+        """fc4 -> fc6 of one branch: (N, in_dim) -> (N, 2) raw logits."""
         h = self.fc5(self.fc4(roi_feats))
         h = self.branch_dropout(h)
         return h @ self.branch_weight[branch].t() + self.branch_bias[branch]
 
     def fc_all_branches(self, roi_feats: torch.Tensor) -> torch.Tensor:
-        """fc4 -> fc6 of every branch at once: (N, 4608) -> (N, K, 2) (one dropout mask)."""
+        """fc4 -> fc6 of every branch at once: (N, in_dim) -> (N, K, 2) (one dropout mask)."""
         h = self.branch_dropout(self.fc5(self.fc4(roi_feats)))
         return torch.einsum("nd,kcd->nkc", h, self.branch_weight) + self.branch_bias
 
+    def shared_shapes(self) -> dict[str, tuple[int, ...]]:
+        """Names and shapes of the tensors a weights file holds: the ten official
+        ``shared_layers`` ones for VGG-M; fc4-fc5 only on a frozen backbone (its weights come
+        from their own package)."""
+        if self.is_vggm:
+            return dict(SHARED_SHAPES)
+        return {"fc4.0.weight": (512, self.in_dim), "fc4.0.bias": (512,),
+                "fc5.1.weight": (512, 512), "fc5.1.bias": (512,)}
+
     def shared_state(self) -> dict[str, torch.Tensor]:
-        """The ten official ``shared_layers`` tensors."""
+        """The tensors of :meth:`shared_shapes`."""
         state = self.state_dict()
-        return {k: state[k] for k in SHARED_SHAPES}
+        return {k: state[k] for k in self.shared_shapes()}
 
 
 def _roi_taps(rois: torch.Tensor, height: int, width: int, scale: float, aligned: int,

@@ -17,9 +17,9 @@ from stt_bench.tracker import Tracker
 from stt_mdnet.bbreg import BBoxRegressor
 from stt_mdnet.config import MDNetParams
 from stt_mdnet.losses import binary_loss, focal_loss
-from stt_mdnet.network import MDNet, roi_align_ada
+from stt_mdnet.network import roi_align_ada
 from stt_mdnet.sampling import gen_samples, iou_one
-from stt_mdnet.weights import shared_for
+from stt_mdnet.weights import build_network, shared_for
 
 __all__ = ["MDNetTracker"]
 
@@ -70,7 +70,7 @@ class _SGD:
 class _Bank:
     """Per-frame feature entries in one preallocated ring (no big torch.cat per update)."""
 
-    def __init__(self, n_slots: int, capacity: int, dim: int = 4608) -> None:
+    def __init__(self, n_slots: int, capacity: int, dim: int) -> None:
         self.data = torch.empty(n_slots, capacity, dim)
         self.flat = self.data.view(n_slots * capacity, dim)
         self.count = np.zeros(n_slots, dtype=np.int64)
@@ -105,8 +105,9 @@ class MDNetTracker(Tracker):
     def __init__(self, params: MDNetParams | None = None, seed: int = 0) -> None:
         super().__init__(params, seed)
         p: MDNetParams = self.params
-        self.net = MDNet(n_branches=1)
-        self.net.load_state_dict(shared_for(p.weights, p.init_seed), strict=False)
+        self.net = build_network(p)
+        self.net.load_state_dict(shared_for(p.weights, p.init_seed, self.net, p.backbone_id),
+                                 strict=False)
         self.fc_params = (list(self.net.fc4.parameters()) + list(self.net.fc5.parameters()))
         if p.channels_last:
             self.net = self.net.to(memory_format=torch.channels_last)
@@ -152,33 +153,39 @@ class MDNetTracker(Tracker):
         return _Scene(origin, ratio, (int(size[0]), int(size[1])))
 
     def _crop(self, image: np.ndarray, sc: _Scene) -> np.ndarray:
-        """The scene resampled bilinearly; outside the frame is 0 (-128 after the mean)."""
+        """The scene resampled bilinearly; outside the frame is black (0)."""
         m = np.array([[1.0 / sc.ratio[0], 0.0, sc.origin[0]],
                       [0.0, 1.0 / sc.ratio[1], sc.origin[1]]])
         return cv2.warpAffine(image, m, sc.size, flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                               borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0))
 
     def _to_tensor(self, crops: list[np.ndarray]) -> torch.Tensor:
-        x = torch.from_numpy(np.stack(crops)).permute(0, 3, 1, 2).float() - 128.0
+        x = torch.from_numpy(np.stack(crops)).permute(0, 3, 1, 2).float()
         if self.params.channels_last:
             x = x.contiguous(memory_format=torch.channels_last)
         return x
 
     def _rois(self, boxes: np.ndarray, sc: _Scene) -> torch.Tensor:
-        """Sample boxes -> RoIs in crop pixels (samples2maskroi, spec 3.2)."""
+        """Sample boxes -> RoIs in map-origin pixels (samples2maskroi, spec 3.2).
+
+        The RoI spans the cells whose receptive field lies inside the padded box: centres
+        from ``margin`` past its start to ``margin + 1`` before its end, shifted by the
+        centre of cell 0 (VGG-M: margin = offset = 37 gives RT's ``[lo, hi - 75]``).
+        """
         p = self.params
         pad = (p.padding - 1.0) / 2.0
+        margin = (p.receptive_field - 1.0) / 2.0
         xy = boxes[:, :2] - sc.origin
         wh = boxes[:, 2:]
-        lo = (xy - pad * wh) * sc.ratio
-        hi = (xy + (1 + pad) * wh) * sc.ratio - p.receptive_field
+        lo = (xy - pad * wh) * sc.ratio + (margin - self.net.offset)
+        hi = (xy + (1 + pad) * wh) * sc.ratio - (margin + self.net.offset + 1.0)
         hi = np.maximum(hi, lo + 1)
         return torch.from_numpy(np.concatenate([lo, hi], axis=1)).float()
 
     def _pool(self, fmap: torch.Tensor, boxes: np.ndarray, sc: _Scene) -> torch.Tensor:
         if len(boxes) == 0:
-            return torch.zeros((0, 4608))
-        return roi_align_ada(fmap, self._rois(boxes, sc), 1.0 / self.params.feat_stride,
+            return torch.zeros((0, self.net.in_dim))
+        return roi_align_ada(fmap, self._rois(boxes, sc), 1.0 / self.net.stride,
                              adaptive=self.params.adaptive_align)
 
     @torch.no_grad()
@@ -320,8 +327,9 @@ class MDNetTracker(Tracker):
         if p.bbreg and len(bb_boxes) > 1:
             self.bbreg.fit(bb_f, bb_boxes, target)
 
-        self.pos_mem = _Bank(p.n_frames_long, max(p.n_pos_update, p.n_pos_memory_init))
-        self.neg_mem = _Bank(p.n_frames_short, max(p.n_neg_update, p.n_neg_memory_init))
+        dim = self.net.in_dim
+        self.pos_mem = _Bank(p.n_frames_long, max(p.n_pos_update, p.n_pos_memory_init), dim)
+        self.neg_mem = _Bank(p.n_frames_short, max(p.n_neg_update, p.n_neg_memory_init), dim)
         pi = torch.from_numpy(self.rng.permutation(len(pos_f))[:p.n_pos_memory_init])
         ni = torch.from_numpy(self.rng.permutation(len(neg_f))[:p.n_neg_memory_init])
         self.pos_mem.append(pos_f[pi])

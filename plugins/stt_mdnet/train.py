@@ -81,10 +81,11 @@ class _Trainer:
         self.geo = MDNetTracker(params, seed=seed)
         self.net: MDNet = self.geo.net
         self.net.reset_branches(len(domains), torch.Generator().manual_seed(seed))
-        train_conv = params.pre_ft_layers == "conv,fc"
-        for block in (self.net.conv1, self.net.conv2, self.net.conv3):
+        # a frozen ImageNet backbone is never trained; VGG-M's conv1-3 are when asked
+        self.train_conv = params.pre_ft_layers == "conv,fc" and self.net.is_vggm
+        for block in self.net.conv_modules():
             for t in block.parameters():
-                t.requires_grad_(train_conv)
+                t.requires_grad_(self.train_conv)
         self.params = [t for t in self.net.parameters() if t.requires_grad]
         self.momentum = [torch.zeros_like(t) for t in self.params]
         self.rng = np.random.default_rng(seed)
@@ -149,13 +150,13 @@ class _Trainer:
             jitter = p.jitter_scale_base ** float(np.clip(3 * self.rng.standard_normal(), -2, 2))
             sc = geo._scene(geo._scene_box(neg, clamp=False), box[2:], jitter)
             x = geo._to_tensor([geo._crop(image, sc)])
-            with torch.set_grad_enabled(p.pre_ft_layers == "conv,fc"):
+            with torch.set_grad_enabled(self.train_conv):
                 fmap = self.net.features(x)
             both = geo._pool(fmap, np.concatenate([pos, neg]), sc)
             pos_f.append(both[:len(pos)])
             neg_f.append(both[len(pos):])
         if not pos_f:
-            return torch.zeros(0, 4608), torch.zeros(0, 4608)
+            return torch.zeros(0, self.net.in_dim), torch.zeros(0, self.net.in_dim)
         return torch.cat(pos_f), torch.cat(neg_f)
 
     def step_domain(self, d: int) -> dict[str, float]:
@@ -256,7 +257,9 @@ def train(dataset: Any, out: Path, params: MDNetParams, seed: int = 0,
     out.parent.mkdir(parents=True, exist_ok=True)
     domains = collect_domains(dataset)
     for extra in [e for e in params.pre_extra_datasets.split(",") if e]:
-        domains += collect_domains(load_dataset(extra))
+        # NAME or NAME:ROOT, e.g. stt-stills or otb:/data/OTB100 (every sequence a domain)
+        name, _, root = extra.partition(":")
+        domains += collect_domains(load_dataset(name, root or None))
     if not domains:
         raise ValueError(f"dataset {getattr(dataset, 'name', dataset)!r} has no sequence with "
                          "two or more usable frames to train on")
@@ -277,12 +280,12 @@ def train(dataset: Any, out: Path, params: MDNetParams, seed: int = 0,
     eval_root = Path(params.pre_eval_root).expanduser() if params.pre_eval_root else None
     meta = {"command": _command(dataset),
             "seed": seed, "domains": len(domains), "params": dataclasses.asdict(params),
-            "torch": torch.__version__}
+            "torch": str(torch.__version__), "backbone": params.backbone_id}
 
     def save(tag: str = "") -> None:
         save_weights(out, tr.net.shared_state(), {**meta, "iterations": tr.k,
                                                   "training_time_s": round(tr.elapsed, 1),
-                                                  "tag": tag})
+                                                  "tag": tag}, params.backbone_id)
         torch.save(tr.state(), ckpt)
 
     def run_eval() -> None:
@@ -300,7 +303,8 @@ def train(dataset: Any, out: Path, params: MDNetParams, seed: int = 0,
             tr.best_auc = auc
             save_weights(out.with_suffix(".best.pt"), tr.net.shared_state(),
                          {**meta, "iterations": tr.k, "training_time_s": round(tr.elapsed, 1),
-                          "eval_auc": auc, "control_auc": tr.eval_rows[0]["control_auc"]})
+                          "eval_auc": auc, "control_auc": tr.eval_rows[0]["control_auc"]},
+                         params.backbone_id)
         with eval_path.open("w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=list(tr.eval_rows[0]))
             w.writeheader()
