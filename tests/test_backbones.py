@@ -67,37 +67,43 @@ def test_missing_wheel_says_the_install_command(monkeypatch: pytest.MonkeyPatch)
     assert INSTALL_HINT in str(err.value) and "--no-deps" in INSTALL_HINT
 
 
-def test_frozen_backbone_keeps_imagenet_bn_and_needs_no_grad() -> None:
+def test_frozen_backbone_is_the_imagenet_network_in_eval_mode() -> None:
     backbone = FrozenMobileNetV2(blocks=7, max_stride=8, scale=2.0)
     outer = torch.nn.Sequential(backbone)
     outer.train()  # what the trackers do before each fine-tuning step
-    assert not any(m.training for m in backbone.modules() if isinstance(m, torch.nn.BatchNorm2d))
+    # BN is folded into the convs, so no batch statistics can creep in
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in backbone.modules())
     assert not any(t.requires_grad for t in backbone.parameters())
     x = torch.rand(2, 3, 64, 64) * 255
     with torch.no_grad():
         a = backbone(x[:1])
-        b = backbone(x)[:1]  # eval-mode BN: a sample's output does not depend on its batch
-    assert torch.allclose(a, b, atol=1e-5)
-    # normalisation and scale are inside: the input is plain RGB 0..255
+        b = backbone(x)[:1]  # a sample's output does not depend on its batch
+    assert torch.allclose(a, b, atol=1e-4)
+    # the same as the unfolded network in eval mode on normalised input, times the scale
+    reference = MobileNetV2Features(7, 8)
+    load_imagenet_state(reference)
     mean = torch.tensor([0.485, 0.456, 0.406]).view(1, 3, 1, 1) * 255
     std = torch.tensor([0.229, 0.224, 0.225]).view(1, 3, 1, 1) * 255
     with torch.no_grad():
-        raw = backbone.net((x - mean) / std)
-    assert torch.allclose(backbone(x), 2.0 * raw, atol=1e-4)
+        raw = reference.eval()((x - mean) / std)
+        out = backbone(x)
+    assert torch.allclose(out, 2.0 * raw, rtol=1e-4, atol=1e-3 * float(raw.abs().max()))
 
 
 def test_imagenet_statistics_fit_natural_input() -> None:
     """BN's running statistics were learnt on normalised ImageNet: a smooth, natural-looking
     input normalised our way gives first-layer activations of about their recorded size."""
     backbone = FrozenMobileNetV2(blocks=1, max_stride=8)
+    raw = MobileNetV2Features(1)
+    load_imagenet_state(raw)
     g = torch.Generator().manual_seed(0)
     x = torch.nn.functional.interpolate(torch.rand(1, 3, 12, 12, generator=g) * 255, size=96,
                                         mode="bilinear", align_corners=False)
-    conv = backbone.net.features[0][0]
+    conv = raw.features[0][0]
     with torch.no_grad():
         pre = conv((x - backbone.mean) * backbone.inv_std)
     var = pre.var(dim=(0, 2, 3))
-    recorded = backbone.net.features[0][1].running_var
+    recorded = raw.features[0][1].running_var
     ratio = float(var.mean() / recorded.mean())
     assert 0.05 < ratio < 20  # raw 0..255 input would be ~1000x off
 

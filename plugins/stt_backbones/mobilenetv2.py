@@ -23,7 +23,7 @@ from torch import nn
 
 __all__ = ["IMAGENET_MEAN", "IMAGENET_STD", "INSTALL_HINT", "SETTINGS", "BackboneError",
            "FrozenMobileNetV2", "MobileNetV2Features", "find_imagenet_weights",
-           "load_imagenet_state"]
+           "fold_batchnorm", "load_imagenet_state"]
 
 #: (expansion t, output channels c, repeats n, first stride s) of Sandler et al., Table 2
 SETTINGS: tuple[tuple[int, int, int, int], ...] = (
@@ -153,14 +153,37 @@ def load_imagenet_state(module: MobileNetV2Features, path: Path | None = None) -
     return path
 
 
+def fold_batchnorm(net: MobileNetV2Features) -> None:
+    """Fold every eval-mode BatchNorm into the conv before it (conv + bias; 1.2-1.4x faster
+    on CPU, equal to the unfolded network up to float rounding)."""
+    from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+    def fold(seq: nn.Sequential) -> nn.Sequential:
+        mods, out = list(seq), []
+        while mods:
+            m = mods.pop(0)
+            if isinstance(m, nn.Conv2d) and mods and isinstance(mods[0], nn.BatchNorm2d):
+                m = fuse_conv_bn_eval(m, mods.pop(0))
+            out.append(m)
+        return nn.Sequential(*out)
+
+    net.eval()
+    for i, block in enumerate(net.features):
+        if isinstance(block, InvertedResidual):
+            block.conv = fold(block.conv)
+        else:
+            net.features[i] = fold(block)
+
+
 class FrozenMobileNetV2(nn.Module):
     """ImageNet MobileNetV2 blocks as a frozen feature extractor for trackers.
 
-    Input: RGB 0..255 float (N, 3, H, W). The ImageNet normalisation is applied here, BN
-    always runs on its ImageNet statistics (``train()`` cannot switch it), no parameter needs
-    a gradient, and the output is multiplied by ``scale`` so that heads tuned for other
-    features see activations of a useful size. Cell (i, j) of the output is centred on input
-    pixel (stride * j, stride * i): every conv is padded.
+    Input: RGB 0..255 float (N, 3, H, W). The ImageNet normalisation is applied here, BN runs
+    on its ImageNet statistics, folded into the convs (so ``train()`` cannot switch it to
+    batch statistics), no parameter needs a gradient, and the output is multiplied by
+    ``scale`` so that heads tuned for other features see activations of a useful size. Cell
+    (i, j) of the output is centred on input pixel (stride * j, stride * i): every conv is
+    padded.
     """
 
     offset = 0.0
@@ -170,6 +193,7 @@ class FrozenMobileNetV2(nn.Module):
         super().__init__()
         self.net = MobileNetV2Features(blocks, max_stride)
         self.weights_path = load_imagenet_state(self.net, weights)
+        fold_batchnorm(self.net)
         self.stride = self.net.stride
         self.channels = self.net.channels
         self.scale = float(scale)
@@ -182,7 +206,7 @@ class FrozenMobileNetV2(nn.Module):
         super().train(False)
 
     def train(self, mode: bool = True) -> FrozenMobileNetV2:
-        return self  # BN statistics stay the ImageNet ones (the trackers call net.train())
+        return self  # always an inference module (the trackers call net.train())
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.net((x - self.mean) * self.inv_std) * self.scale

@@ -150,8 +150,11 @@ class _Trainer:
             jitter = p.jitter_scale_base ** float(np.clip(3 * self.rng.standard_normal(), -2, 2))
             sc = geo._scene(geo._scene_box(neg, clamp=False), box[2:], jitter)
             x = geo._to_tensor([geo._crop(image, sc)])
-            with torch.set_grad_enabled(self.train_conv):
+            if self.train_conv:
                 fmap = self.net.features(x)
+            else:  # frozen features: computed as tracking computes them (bf16 where native)
+                with torch.no_grad():
+                    fmap = geo._conv(x)
             both = geo._pool(fmap, np.concatenate([pos, neg]), sc)
             pos_f.append(both[:len(pos)])
             neg_f.append(both[len(pos):])
