@@ -39,10 +39,11 @@ def stt_bench_trackers() -> list[TrackerSpec]:
         TrackerSpec(name="ours", factory=_factory("ours"), params=OursParams, version=VERSION,
                     trainer=_trainer,
                     description="RT-MDNet + focal loss (gamma 1) + 0.2 instance loss "
-                                "(Qiu, Li, Ren 2019)"),
+                                "(Qiu, Li, Ren 2019), on ImageNet MobileNetV2 features"),
         TrackerSpec(name="rtmdnet", factory=_factory("rtmdnet"), params=RTMDNetParams,
                     version=VERSION, trainer=_trainer,
-                    description="RT-MDNet: cross-entropy + 0.1 instance loss (Jung et al. 2018)"),
+                    description="RT-MDNet: cross-entropy + 0.1 instance loss (Jung et al. 2018), "
+                                "on ImageNet MobileNetV2 features"),
         TrackerSpec(name="ours-noinst", factory=_factory("ours-noinst"),
                     params=OursNoInstParams, version=VERSION, trainer=_trainer,
                     description="ablation: RT-MDNet + focal loss, no instance loss"),

@@ -1,0 +1,95 @@
+"""Trackers compared over (sequence, seed) runs, paired, with bootstrap intervals.
+
+Deep trackers are chaotic: one seed on a few sequences proves nothing. Run the same trackers
+with several ``stt-bench run --seed S --results DIR/seedS`` and give this script the folders:
+
+    .venv/bin/python benchmarks/paired_seeds.py --seeds 0-4 --ref ours \\
+        --run otb:../shared/data/otb-sample=runs/otb/seed{seed} \\
+        --run vot:../shared/data/vot-sample=runs/vot/seed{seed}
+
+Every ``--run DATASET[:ROOT]=PATTERN`` adds that dataset's sequences; all (dataset, sequence,
+seed) runs are pooled. Scores come from the core evaluator (OTB rules; precision at each
+dataset's own ranking threshold), and each difference to ``--ref`` is the mean over the
+paired runs with a 95 % percentile bootstrap interval (10,000 resamples of the runs, seed 0).
+FPS is the mean over runs of each run's tracking FPS (first frame excluded, as the report).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from stt_bench import load_dataset
+from stt_bench.evaluation import bootstrap_difference, evaluate
+from stt_bench.foreign import find_results
+
+
+def parse_seeds(text: str) -> list[int]:
+    out: list[int] = []
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        out += list(range(int(lo), int(hi) + 1)) if hi else [int(lo)]
+    return out
+
+
+def collect(runs: list[str], seeds: list[int], trackers: list[str] | None
+            ) -> dict[str, dict[tuple[str, str, int], tuple[float, float, float]]]:
+    """tracker -> (dataset, sequence, seed) -> (AUC, precision, FPS)."""
+    table: dict[str, dict[tuple[str, str, int], tuple[float, float, float]]] = {}
+    for run in runs:
+        data, _, pattern = run.partition("=")
+        name, _, root = data.partition(":")
+        if not pattern or "{seed}" not in pattern:
+            raise SystemExit(f"--run {run!r}: expected DATASET[:ROOT]=PATTERN with {{seed}}")
+        dataset = load_dataset(name, root or None)
+        for seed in seeds:
+            found = find_results(dataset, pattern.format(seed=seed), trackers)
+            result = evaluate(dataset, {t: r.boxes for t, r in found.items()},
+                              fps={t: r.fps for t, r in found.items()})
+            for tname, tev in result.trackers.items():
+                for seq, sc in tev.sequence_scores().items():
+                    table.setdefault(tname, {})[(name, seq, seed)] = (
+                        sc["success_auc"], sc["precision"], sc["fps"])
+    return table
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--run", action="append", required=True,
+                    metavar="DATASET[:ROOT]=PATTERN")
+    ap.add_argument("--seeds", default="0", help="e.g. 0-4 or 0,2,5")
+    ap.add_argument("--ref", required=True, help="tracker the others are compared with")
+    ap.add_argument("--trackers", help="only these (comma-separated)")
+    args = ap.parse_args(argv)
+    trackers = args.trackers.split(",") if args.trackers else None
+    table = collect(args.run, parse_seeds(args.seeds), trackers)
+    if args.ref not in table:
+        raise SystemExit(f"no results for --ref {args.ref!r} (found {', '.join(table)})")
+    keys = sorted(table[args.ref])
+    print(f"{len(keys)} (dataset, sequence, seed) runs; differences are {args.ref} - other, "
+          "in points, paired over the runs both trackers have")
+    print(f"| tracker | runs | AUC % | precision % | FPS | {args.ref} - tracker AUC "
+          f"[95 % CI] | precision [95 % CI] |")
+    print("|---|---|---|---|---|---|---|")
+    for tname in sorted(table, key=lambda t: -np.mean([v[0] for v in table[t].values()])):
+        rows = table[tname]
+        vals = np.array([rows[k] for k in sorted(rows)])
+        line = (f"| {tname} | {len(rows)} | {100 * vals[:, 0].mean():.1f} | "
+                f"{100 * vals[:, 1].mean():.1f} | {np.nanmean(vals[:, 2]):.1f} |")
+        shared = [k for k in keys if k in rows]
+        if tname != args.ref and shared:
+            ref = np.array([table[args.ref][k][:2] for k in shared])
+            other = np.array([rows[k][:2] for k in shared])
+            mean, lo, hi = bootstrap_difference((ref - other).T)
+            for j in range(2):
+                line += f" {100 * mean[j]:+.1f} [{100 * lo[j]:+.1f}, {100 * hi[j]:+.1f}] |"
+        else:
+            line += " | |"
+        print(line)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
