@@ -12,6 +12,10 @@ seed) runs are pooled. Scores come from the core evaluator (OTB rules; precision
 dataset's own ranking threshold), and each difference to ``--ref`` is the mean over the
 paired runs with a 95 % percentile bootstrap interval (10,000 resamples of the runs, seed 0).
 FPS is the mean over runs of each run's tracking FPS (first frame excluded, as the report).
+
+``--by sequence`` averages each sequence's seeds first and resamples sequences instead: the
+honest interval when a tracker is deterministic (its seeds repeat the same boxes, so runs are
+not independent draws) or when few sequences stand behind many runs.
 """
 
 from __future__ import annotations
@@ -62,14 +66,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", default="0", help="e.g. 0-4 or 0,2,5")
     ap.add_argument("--ref", required=True, help="tracker the others are compared with")
     ap.add_argument("--trackers", help="only these (comma-separated)")
+    ap.add_argument("--by", choices=("run", "sequence"), default="run",
+                    help="resample (sequence, seed) runs (default) or whole sequences")
     args = ap.parse_args(argv)
     trackers = args.trackers.split(",") if args.trackers else None
     table = collect(args.run, parse_seeds(args.seeds), trackers)
     if args.ref not in table:
         raise SystemExit(f"no results for --ref {args.ref!r} (found {', '.join(table)})")
     keys = sorted(table[args.ref])
+    unit = "runs" if args.by == "run" else "sequences (each the mean of its seeds)"
     print(f"{len(keys)} (dataset, sequence, seed) runs; differences are {args.ref} - other, "
-          "in points, paired over the runs both trackers have")
+          f"in points, paired over the runs both trackers have; bootstrap over {unit}")
     print(f"| tracker | runs | AUC % | precision % | FPS | {args.ref} - tracker AUC "
           f"[95 % CI] | precision [95 % CI] |")
     print("|---|---|---|---|---|---|---|")
@@ -80,9 +87,13 @@ def main(argv: list[str] | None = None) -> int:
                 f"{100 * vals[:, 1].mean():.1f} | {np.nanmean(vals[:, 2]):.1f} |")
         shared = [k for k in keys if k in rows]
         if tname != args.ref and shared:
-            ref = np.array([table[args.ref][k][:2] for k in shared])
-            other = np.array([rows[k][:2] for k in shared])
-            mean, lo, hi = bootstrap_difference((ref - other).T)
+            diff = np.array([table[args.ref][k][:2] for k in shared]) \
+                - np.array([rows[k][:2] for k in shared])
+            if args.by == "sequence":  # mean over each sequence's seeds, then resample those
+                seqs = sorted({k[:2] for k in shared})
+                diff = np.array([diff[[k[:2] == q for k in shared]].mean(axis=0)
+                                 for q in seqs])
+            mean, lo, hi = bootstrap_difference(diff.T)
             for j in range(2):
                 line += f" {100 * mean[j]:+.1f} [{100 * lo[j]:+.1f}, {100 * hi[j]:+.1f}] |"
         else:

@@ -124,10 +124,16 @@ def test_train_evaluates_against_random_control(tmp_path: Path) -> None:
     (root / "groundtruth_rect.txt").write_text(
         "\n".join(",".join(str(int(v)) for v in b) for b in seq.ground_truth) + "\n")
     out = tmp_path / "ev.pt"
+    # the OTB folder is also an extra training domain (NAME:ROOT), as a user's data would be
     params = _params(pre_eval_root=str(tmp_path / "otb"), pre_eval_every_s=1e9,
-                     maxiter_init=3, n_neg_init=300, n_bbreg=50, maxiter_update=2)
+                     maxiter_init=3, n_neg_init=300, n_bbreg=50, maxiter_update=2,
+                     pre_extra_datasets=f"otb:{tmp_path / 'otb'}")
     train(dataset=_dataset(2, 3), out=out, params=params, seed=0, epochs=1, resume=False,
           progress=False)
+    import json
+
+    summary = json.loads(out.with_suffix(".json").read_text())
+    assert summary["domains"] == 3 and summary["iterations"] == 3
     rows = out.with_suffix(".eval.csv").read_text().splitlines()
     assert rows[0] == "elapsed_s,iteration,auc,control_auc"
     assert len(rows) == 1 + 3  # control, start, final
