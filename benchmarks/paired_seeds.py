@@ -49,7 +49,9 @@ def collect(runs: list[str], seeds: list[int], trackers: list[str] | None
             raise SystemExit(f"--run {run!r}: expected DATASET[:ROOT]=PATTERN with {{seed}}")
         dataset = load_dataset(name, root or None)
         for seed in seeds:
-            found = find_results(dataset, pattern.format(seed=seed), trackers)
+            found = find_results(dataset, pattern.format(seed=seed))
+            if trackers:  # each folder may hold only some of them
+                found = {t: r for t, r in found.items() if t in trackers}
             result = evaluate(dataset, {t: r.boxes for t, r in found.items()},
                               fps={t: r.fps for t, r in found.items()})
             for tname, tev in result.trackers.items():

@@ -43,14 +43,17 @@ PROFILES: dict[str, dict[str, Any]] = {
         "n_replicates": 0,           # spec 12.5: replicate crops are the first frame's main cost
         "jitter": False,             # one first-frame scene instead of seven
         "maxiter_init": 30,          # "original = 30" (RT options.py comment; MATLAB MDNet)
-        "maxiter_update": 5,         # half of MATLAB MDNet's 10: updates were half the time
+        "maxiter_update": 15,        # as faithful: on the ImageNet backbone 5 iterations
+                                     # scored -4.5 [-8.0, -1.1] AUC points against faithful
+                                     # over 60 paired runs, 15 -1.9 [-5.2, +1.6]
         "collect_interval": 2,       # spec 12.3: collect every 2nd successful frame
         "fail_update_interval": 3,   # in a run of failed frames, update on the 1st, 4th, 7th...
         "n_bbreg": 500,
         "n_neg_init": 2000,          # 30 iterations x 256 candidates draw ~7.7k anyway
         "fc_bf16": False,            # bf16 candidate scoring lost Crossing (76 fails vs 1)
         "mine_bf16": True,           # ranking negatives only: 2.2x faster fc passes there
-        "train_bf16": False,         # with maxiter_update 12-15: +4-5 AUC points, <14 FPS
+        "train_bf16": "cpu",         # bf16 fine-tuning passes where native: 15 iterations
+                                     # then keep 1080p above 14 FPS (docs/mdnet.md)
         "conv_bf16": "cpu",          # bf16 features where the CPU has AVX512-BF16 / AMX
                                      # (1.3x faster here); emulated bf16 is ~2x slower
         "channels_last": True,
