@@ -66,6 +66,20 @@ def test_tracks_synthetic_textured_target(fast_params: OursParams, backbone: str
     assert iou(boxes, gt).mean() > 0.6
 
 
+def test_profiles_share_no_backbone_memory_format() -> None:
+    """A fast (channels-last) tracker built first must not change the backbone a faithful
+    one runs on: the boxes of a run may not depend on what else the process built."""
+    from stt_mdnet.weights import build_network
+
+    fast = build_network(OursParams(weights="random"))
+    faithful = build_network(OursParams(weights="random", profile="faithful"))
+    assert fast.backbone is not faithful.backbone
+    conv = next(m for m in faithful.backbone.modules() if isinstance(m, torch.nn.Conv2d))
+    assert conv.weight.is_contiguous()  # NCHW, as in a process that built only faithful
+    again = build_network(OursParams(weights="random"))
+    assert again.backbone is fast.backbone  # read once per format
+
+
 def test_roi_geometry_follows_the_feature_map() -> None:
     """RT-MDNet's RoI for VGG-M ([lo, hi - 75], unpadded convs) and the same cells'
     receptive-field rule on padded MobileNetV2 (cell i centred on pixel 8 i)."""

@@ -24,7 +24,7 @@ WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 FORMAT = "stt_mdnet/2"
 
 _cache: dict[tuple[str, str, int], dict[str, torch.Tensor]] = {}  # (stamp, backbone, seed)
-_backbones: dict[tuple[int, int, float], torch.nn.Module] = {}
+_backbones: dict[tuple[int, int, float, bool], torch.nn.Module] = {}
 
 
 class WeightsError(ValueError):
@@ -32,19 +32,25 @@ class WeightsError(ValueError):
 
 
 def build_network(params: Any, n_branches: int = 1) -> MDNet:
-    """An MDNet on ``params.backbone``; a frozen backbone is shared by every network of the
-    process (read once, never trained)."""
+    """An MDNet on ``params.backbone``; a frozen backbone is shared by the networks of the
+    process that want it in the same memory format (read once, never trained; one per
+    format, so a channels-last tracker never changes the weights another one runs on)."""
     if params.backbone == "vggm":
         return MDNet(n_branches)
     from stt_backbones import BackboneError, FrozenMobileNetV2
 
-    key = (params.backbone_blocks, params.backbone_stride, float(params.feat_scale))
+    channels_last = bool(params.channels_last)
+    key = (params.backbone_blocks, params.backbone_stride, float(params.feat_scale),
+           channels_last)
     if key not in _backbones:
         try:
-            _backbones[key] = FrozenMobileNetV2(params.backbone_blocks, params.backbone_stride,
-                                                params.feat_scale)
+            backbone = FrozenMobileNetV2(params.backbone_blocks, params.backbone_stride,
+                                         params.feat_scale)
         except BackboneError as exc:
             raise WeightsError(str(exc)) from None
+        if channels_last:
+            backbone = backbone.to(memory_format=torch.channels_last)
+        _backbones[key] = backbone
     return MDNet(n_branches, backbone=_backbones[key])
 
 
