@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+import io
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -138,15 +139,16 @@ def find_imagenet_weights() -> Path:
 def load_imagenet_state(module: MobileNetV2Features, path: Path | None = None) -> Path:
     """Load the wheel's tensors into ``module`` key by key, checking every shape (and, for
     the wheel's own file, its sha256)."""
-    if path is None:
-        path = find_imagenet_weights()
-        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    check = path is None
+    path = find_imagenet_weights() if path is None else Path(path)
+    data = path.read_bytes()  # read once: hashed, then unpickled
+    if check:
+        digest = hashlib.sha256(data).hexdigest()
         if digest != WEIGHTS_SHA256:
             raise BackboneError(f"{path}: sha256 {digest[:12]}... is not the file of "
                                 f"{WHEEL}; reinstall with `{INSTALL_HINT}`")
-    path = Path(path)
     try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
+        state = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - any unreadable file gets the same clear line
         raise BackboneError(f"{path}: not a PyTorch state_dict ({type(exc).__name__}); "
                             f"reinstall with `{INSTALL_HINT}`") from None

@@ -125,8 +125,9 @@ class MDNetParams:
     jitter_scale_base: float = 1.1
     crop_quantum: int | None = None
     channels_last: bool | None = None
-    #: the feature pass of tracking in bfloat16 (autocast; the offline trainer uses fp32);
-    #: the fast profile turns it on only where the CPU has native bf16 (cpu_has_bf16)
+    #: the feature pass in bfloat16 (autocast; also the trainer's on a frozen backbone, fp32
+    #: where it trains the convs); the fast profile turns it on only where the CPU has native
+    #: bf16 (cpu_has_bf16)
     conv_bf16: bool | None = None
 
     # --- batches -------------------------------------------------------------------------

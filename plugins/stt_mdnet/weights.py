@@ -61,7 +61,6 @@ def random_shared(seed: int = 0, net: MDNet | None = None) -> dict[str, torch.Te
     PyTorch's default conv init shrinks activations layer by layer (conv3 features of std ~1),
     which leaves online fine-tuning at lr 1e-4 almost no gradient; Kaiming keeps the scale.
     """
-    in_dim = net.in_dim if net is not None else 4608
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         if net is None or net.is_vggm:
@@ -69,11 +68,9 @@ def random_shared(seed: int = 0, net: MDNet | None = None) -> dict[str, torch.Te
             for conv in (fresh.conv1[0], fresh.conv2[0], fresh.conv3[0]):
                 torch.nn.init.kaiming_normal_(conv.weight, nonlinearity="relu")
                 torch.nn.init.zeros_(conv.bias)
-            return {k: v.detach().clone() for k, v in fresh.shared_state().items()}
-        # the same draws in the same order as MDNet's constructor makes them
-        fc4, fc5 = torch.nn.Linear(in_dim, 512), torch.nn.Linear(512, 512)
-    return {"fc4.0.weight": fc4.weight.detach().clone(), "fc4.0.bias": fc4.bias.detach().clone(),
-            "fc5.1.weight": fc5.weight.detach().clone(), "fc5.1.bias": fc5.bias.detach().clone()}
+        else:  # the frozen backbone draws nothing: fc4-fc5 get the constructor's draws
+            fresh = MDNet(n_branches=1, backbone=net.backbone)
+    return {k: v.detach().clone() for k, v in fresh.shared_state().items()}
 
 
 def resolve_weights(name: str, backbone_id: str = "vggm") -> Path | None:
