@@ -20,11 +20,11 @@ import time
 
 import cv2
 import numpy as np
+from stt_synth.cache import ensure_preset, load_generated
+from stt_synth.presets import get_preset
+from stt_synth.render import encode_jpeg, render_sequence_detailed
 
 from stt_bench.datasets.base import Sequence
-from stt_bench.datasets.synthetic.cache import ensure_preset, load_generated
-from stt_bench.datasets.synthetic.presets import get_preset
-from stt_bench.datasets.synthetic.render import encode_jpeg, render_sequence_detailed
 from stt_bench.evaluation import sequence_curves
 
 

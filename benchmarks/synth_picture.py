@@ -14,8 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 from PIL import Image
-
-from stt_bench.datasets.synthetic.cache import ensure_preset, load_generated
+from stt_synth.cache import ensure_preset, load_generated
 
 TILE = (360, 203)
 

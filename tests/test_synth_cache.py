@@ -9,10 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from stt_bench.datasets.base import DatasetError
-from stt_bench.datasets.synthetic import cache
-from stt_bench.datasets.synthetic.cache import (
+from stt_synth import cache
+from stt_synth.cache import (
     MANIFEST,
     ensure_preset,
     generate_preset,
@@ -21,13 +19,15 @@ from stt_bench.datasets.synthetic.cache import (
     preset_key,
     verify_manifest,
 )
-from stt_bench.datasets.synthetic.presets import (
+from stt_synth.presets import (
     FULL_TOOL_COUNTS,
     Preset,
     SequencePlan,
     get_preset,
 )
-from stt_bench.datasets.synthetic.render import CHALLENGES, SceneConfig
+from stt_synth.render import CHALLENGES, SceneConfig
+
+from stt_bench.datasets.base import DatasetError
 
 
 def tiny_preset(name: str = "tiny") -> Preset:
@@ -194,7 +194,7 @@ def test_full_preset_mirrors_table_1() -> None:
 def test_plugin_contributes_the_three_datasets() -> None:
     from stt_bench.registry import Registry
 
-    reg = Registry(["stt_bench.datasets.synthetic.plugin"], entry_point_plugins=False,
+    reg = Registry(["stt_synth.plugin"], entry_point_plugins=False,
                    env=False)
     specs = reg.datasets()
     assert {"stt-synth", "stt-synth-full", "stt-stills"} <= set(specs)
@@ -220,7 +220,7 @@ def test_the_stt_layout_loader_reads_a_generated_preset(cache_dir: Path, tmp_pat
 
 
 def test_plugin_loads_a_generated_root(cache_dir: Path, tmp_path: Path) -> None:
-    from stt_bench.datasets.synthetic.plugin import stt_bench_datasets
+    from stt_synth.plugin import stt_bench_datasets
 
     out = generate_preset(tiny_preset(), tmp_path / "given", progress=False)
     spec = next(s for s in stt_bench_datasets() if s.name == "stt-synth")
@@ -229,7 +229,7 @@ def test_plugin_loads_a_generated_root(cache_dir: Path, tmp_path: Path) -> None:
 
 
 def test_package_exports_are_lazy_and_point_at_the_implementations() -> None:
-    import stt_bench.datasets.synthetic as synthetic
+    import stt_synth as synthetic
 
     assert synthetic.generate_preset is generate_preset
     assert synthetic.get_preset is get_preset

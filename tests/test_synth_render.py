@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from stt_bench.datasets.synthetic.render import (
+from stt_synth.render import (
     CHALLENGES,
     SceneConfig,
     encode_jpeg,

@@ -10,13 +10,14 @@ import pytest
 
 pytest.importorskip("skimage")
 
-from stt_bench.datasets.base import DatasetError  # noqa: E402
-from stt_bench.datasets.synthetic import stills  # noqa: E402
-from stt_bench.datasets.synthetic.stills import (  # noqa: E402
+from stt_synth import stills  # noqa: E402
+from stt_synth.stills import (  # noqa: E402
     StillsConfig,
     load_stills,
     render_still_sequence,
 )
+
+from stt_bench.datasets.base import DatasetError  # noqa: E402
 
 SMALL = StillsConfig(n_sequences=3, n_frames=8, width=160, height=120, seed=4)
 

@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from stt_bench.datasets.base import Dataset, DatasetError, Sequence
-from stt_bench.datasets.synthetic.presets import Preset, SequencePlan, get_preset
-from stt_bench.datasets.synthetic.render import (
+from stt_synth.presets import Preset, SequencePlan, get_preset
+from stt_synth.render import (
     ATTRIBUTE_NAMES,
     CHALLENGES,
     JPEG_QUALITY,
@@ -364,7 +364,7 @@ def generate_preset(name: str | Preset, out: Path, progress: bool = True) -> Pat
     """
     out = Path(out).expanduser()
     if name == "stt-stills":
-        from stt_bench.datasets.synthetic.stills import StillsConfig, _stills_key, write_stills
+        from stt_synth.stills import StillsConfig, _stills_key, write_stills
 
         key, cached = _stills_key(StillsConfig()), None
 

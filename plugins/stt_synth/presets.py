@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stt_bench.datasets.synthetic.render import CHALLENGES, SceneConfig
-from stt_bench.datasets.synthetic.tools import JAWED
+from stt_synth.render import CHALLENGES, SceneConfig
+from stt_synth.tools import JAWED
 
 __all__ = ["FULL_TOOL_COUNTS", "PRESETS", "Preset", "SequencePlan", "get_preset"]
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from stt_bench.datasets.synthetic.tools import (
+from stt_synth.tools import (
     JAWED,
     LAPAROSCOPIC,
     MATERIALS,

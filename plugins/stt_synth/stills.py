@@ -225,7 +225,7 @@ def _stills_key(config: StillsConfig) -> str:
     photos = sorted(available_photos())  # first: a clear error when scikit-image is missing
     import skimage
 
-    from stt_bench.datasets.synthetic.cache import source_digest
+    from stt_synth.cache import source_digest
 
     blob = json.dumps({"v": STILLS_VERSION, "source": source_digest(),
                        "config": dataclasses.asdict(config),
@@ -236,7 +236,7 @@ def _stills_key(config: StillsConfig) -> str:
 
 def write_stills(config: StillsConfig, out: Path, progress: bool = True) -> Path:
     """Render the stills of ``config`` into ``out`` (same layout and manifest as the presets)."""
-    from stt_bench.datasets.synthetic.cache import SequenceJob, write_dataset
+    from stt_synth.cache import SequenceJob, write_dataset
 
     def job(k: int) -> SequenceJob:
         def render(sink):  # noqa: ANN001, ANN202 - a SequenceJob renderer
@@ -262,7 +262,7 @@ def ensure_stills(config: StillsConfig | None = None, progress: bool = True) -> 
     import shutil
     import sys
 
-    from stt_bench.datasets.synthetic.cache import cache_root, generate_into, verify_manifest
+    from stt_synth.cache import cache_root, generate_into, verify_manifest
 
     config = config or StillsConfig()
     final = cache_root() / "synthetic" / f"stt-stills-{_stills_key(config)}"
@@ -278,6 +278,6 @@ def ensure_stills(config: StillsConfig | None = None, progress: bool = True) -> 
 def load_stills(config: StillsConfig | None = None, root: Path | None = None,
                 progress: bool = True) -> Dataset:
     """stt-stills as a Dataset (split "train"), from ``root`` or the cache."""
-    from stt_bench.datasets.synthetic.cache import load_generated
+    from stt_synth.cache import load_generated
 
     return load_generated(root if root is not None else ensure_stills(config, progress))

@@ -11,7 +11,7 @@ from stt_bench.datasets.base import Dataset, DatasetSpec
 
 def _preset_loader(name: str) -> Callable[[Path | None], Dataset]:
     def load(root: Path | None) -> Dataset:
-        from stt_bench.datasets.synthetic.cache import ensure_preset, load_generated
+        from stt_synth.cache import ensure_preset, load_generated
 
         # --root: a folder written by `stt-bench dataset generate`; else the cache
         return load_generated(root if root is not None else ensure_preset(name))
@@ -21,7 +21,7 @@ def _preset_loader(name: str) -> Callable[[Path | None], Dataset]:
 
 def _load_stills(root: Path | None) -> Dataset:
     # scikit-image is imported only here, so listing datasets works without the train extra
-    from stt_bench.datasets.synthetic.stills import load_stills
+    from stt_synth.stills import load_stills
 
     return load_stills(root=root)
 
