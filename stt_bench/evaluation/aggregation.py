@@ -1,0 +1,375 @@
+"""Aggregation: every tracker's boxes on a dataset in, per-sequence curves and the averaged
+scores (overall, per attribute, per subset) out."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Mapping
+from collections.abc import Sequence as SequenceABC
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from stt_bench.boxes import invalid
+from stt_bench.datasets.base import Dataset
+from stt_bench.evaluation.metrics import (
+    OP_THRESHOLDS,
+    _count_greater,
+    _count_leq,
+    frame_errors,
+    prepare_boxes,
+)
+from stt_bench.evaluation.presets import (
+    DEFAULT_RESAMPLES,
+    DEFAULT_SEED,
+    NORM_SCORE_AT,
+    NORM_THRESHOLDS,
+    Preset,
+    _preset,
+    precision_thresholds,
+)
+from stt_bench.evaluation.significance import Significance, significance
+
+# ----------------------------------------------------------------------------- results
+
+@dataclass
+class Scores:
+    """Curves and scores averaged over a set of sequences (each sequence weight 1)."""
+
+    n_sequences: int
+    sequences: tuple[str, ...]
+    success_curve: np.ndarray
+    precision_curve: np.ndarray
+    norm_precision_curve: np.ndarray
+    success_auc: float
+    precision: float
+    norm_precision: float
+    op50: float
+    op75: float
+
+
+@dataclass
+class TrackerEvaluation:
+    """One tracker on one dataset: per-sequence curves (rows in ``sequences`` order)."""
+
+    name: str
+    sequences: list[str]
+    success: np.ndarray  # S x 21
+    precision: np.ndarray  # S x (D + 1)
+    norm_precision: np.ndarray  # S x 51
+    precision_at: np.ndarray  # S: P at the ranking threshold
+    op_at: np.ndarray  # S x 2: OP50, OP75 of each sequence
+    n_frames: np.ndarray  # S
+    overall: Scores
+    attributes: dict[str, Scores]
+    subsets: dict[str, Scores]
+    missing: list[str]
+    failed: list[str]
+    padded: dict[str, int]  # sequence -> rows added to a short result
+    sequence_fps: dict[str, float]
+    fps: float
+    #: boxes the tracker returned with a NaN or w / h <= 0 (before the preset's repair)
+    invalid_boxes: int = 0
+
+    @property
+    def complete(self) -> bool:
+        return not self.missing and not self.failed
+
+    def sequence_auc(self) -> np.ndarray:
+        return self.success.mean(axis=1)
+
+    def sequence_scores(self) -> dict[str, dict[str, float]]:
+        auc = self.sequence_auc()
+        return {s: {"success_auc": float(auc[i]), "precision": float(self.precision_at[i]),
+                    "fps": float(self.sequence_fps.get(s, math.nan))}
+                for i, s in enumerate(self.sequences)}
+
+
+
+@dataclass
+class EvaluationResult:
+    """Everything the reports need; no file paths inside."""
+
+    dataset: str
+    preset: str
+    preset_description: str
+    precision_threshold: float
+    n_dataset_sequences: int
+    success_thresholds: np.ndarray
+    precision_thresholds: np.ndarray
+    norm_thresholds: np.ndarray
+    trackers: dict[str, TrackerEvaluation]
+    significance: dict[str, Significance | None]
+    attribute_names: dict[str, str]
+    attribute_sizes: dict[str, int]
+    subset_sizes: dict[str, int]
+    warnings: list[str] = field(default_factory=list)
+    resamples: int = DEFAULT_RESAMPLES
+    seed: int = DEFAULT_SEED
+    experiment: str = "OPE"  # as in the titles: "Success plots of TRE"
+    #: Experiment-specific columns: header -> tracker -> value in percent (real-time: the
+    #: frames the tracker saw, its deadline misses).
+    extra_columns: dict[str, dict[str, float]] = field(default_factory=dict)
+    #: The same per sequence: tracker -> column -> sequence -> value (fractions).
+    sequence_extras: dict[str, dict[str, dict[str, float]]] = field(default_factory=dict)
+
+    def ranking(self, key: str = "success_auc", group: str | None = None,
+                kind: str = "overall") -> list[str]:
+        """Tracker names, best first, by an overall / attribute / subset score."""
+        def score(name: str) -> float:
+            t = self.trackers[name]
+            s = t.overall if kind == "overall" else getattr(t, kind).get(group)
+            v = getattr(s, key) if s is not None else math.nan
+            return -math.inf if math.isnan(v) else v
+        return sorted(self.trackers, key=lambda n: (-score(n), n))
+
+    @property
+    def best(self) -> str | None:
+        ranked = [n for n in self.ranking() if self.trackers[n].sequences]
+        return ranked[0] if ranked else None
+
+
+class PaddingWarning(UserWarning):
+    """A result shorter than its ground truth was completed by the preset's rule."""
+
+
+def padding_rule(preset: str | Preset, rows: int) -> str:
+    """How ``preset`` completes a result ``rows`` short, in words."""
+    p = _preset(preset)
+    if p.pad == "nan":
+        how = ("NaN rows, which repair to the previous box" if p.repair == "otb"
+               else "NaN rows (not repaired: they score as misses)")
+    else:
+        how = "zero-size rows (misses)"
+    return f"padded the last {rows} frame(s) with {how} ({p.name} rule)"
+
+def _aggregate(t_seqs: list[str], succ: np.ndarray, prec: np.ndarray, norm: np.ndarray,
+               prec_at: np.ndarray, op_at: np.ndarray, rows: np.ndarray) -> Scores:
+    n = int(rows.size)
+    if n == 0:
+        nan = math.nan
+        return Scores(0, (), np.full(succ.shape[1], nan), np.full(prec.shape[1], nan),
+                      np.full(norm.shape[1], nan), nan, nan, nan, nan, nan)
+    sc = succ[rows].mean(axis=0)
+    pc = prec[rows].mean(axis=0)
+    nc = norm[rows].mean(axis=0)
+    return Scores(
+        n_sequences=n, sequences=tuple(t_seqs[i] for i in rows), success_curve=sc,
+        precision_curve=pc, norm_precision_curve=nc, success_auc=float(sc.mean()),
+        precision=float(prec_at[rows].mean()),
+        norm_precision=float(nc[int(round(NORM_SCORE_AT * 100))]),
+        op50=float(op_at[rows, 0].mean()), op75=float(op_at[rows, 1].mean()),
+    )
+
+
+
+def _as_runs(value: Any) -> list[tuple[int, np.ndarray]]:
+    """``[(start, boxes), ...]`` from one N x 4 array (OPE: a single run from frame 1) or a
+    list of (0-based start frame, boxes from that frame on) pairs (TRE, SRE)."""
+    if isinstance(value, list | tuple) and value and isinstance(value[0], tuple):
+        return [(int(s), np.asarray(b, dtype=np.float64).reshape(-1, 4)) for s, b in value]
+    return [(0, np.asarray(value, dtype=np.float64).reshape(-1, 4))]
+
+
+@dataclass
+class DatasetIndex:
+    """What every tracker's evaluation on one dataset shares: names, ground truth, groups and
+    the preset's thresholds (built once per :func:`evaluate`)."""
+
+    dataset: Dataset
+    preset: Preset
+    threshold: float  # the precision score's threshold (px)
+    pthr: np.ndarray  # precision curve thresholds
+    names: list[str]
+    pos: dict[str, int]
+    gts: list[np.ndarray]
+    attr_codes: list[str]
+    attr_rows: dict[str, list[int]]
+    subset_rows: dict[str, list[int]]
+
+    @classmethod
+    def build(cls, dataset: Dataset, preset: str | Preset = "otb",
+              precision_threshold: float | None = None) -> DatasetIndex:
+        p = _preset(preset)
+        thr = float(dataset.precision_threshold if precision_threshold is None
+                    else precision_threshold)
+        if not thr >= 0:
+            raise ValueError(f"precision threshold must be >= 0 px, got {thr}")
+        names = dataset.names()
+        pos = {n: i for i, n in enumerate(names)}
+        attr_codes = list(dataset.attribute_names) or sorted(
+            {a for s in dataset for a in s.attributes})
+        return cls(
+            dataset=dataset, preset=p, threshold=thr, pthr=precision_thresholds(thr),
+            names=names, pos=pos,
+            gts=[np.asarray(s.ground_truth, dtype=np.float64).reshape(-1, 4) for s in dataset],
+            attr_codes=attr_codes,
+            attr_rows={a: [i for i, s in enumerate(dataset) if a in s.attributes]
+                       for a in attr_codes},
+            subset_rows={k: sorted(pos[n] for n in {dataset.resolve(m) for m in v} if n in pos)
+                         for k, v in dataset.subsets.items()},
+        )
+
+
+def evaluate(dataset: Dataset, boxes: Mapping[str, Mapping[str, np.ndarray]],
+             preset: str | Preset = "otb", precision_threshold: float | None = None, *,
+             fps: Mapping[str, Mapping[str, float]] | None = None,
+             failed: Mapping[str, SequenceABC[str]] | None = None,
+             resamples: int = DEFAULT_RESAMPLES, seed: int = DEFAULT_SEED,
+             experiment: str = "OPE") -> EvaluationResult:
+    """Evaluate trackers' boxes on ``dataset`` (``experiment`` names the protocol in titles).
+
+    ``boxes[tracker][sequence]`` is an N x 4 ``[x, y, w, h]`` array (sequence names or
+    aliases), or for TRE / SRE a list of ``(start, boxes)`` runs (0-based start frame, boxes
+    from that frame on) whose counts are pooled per sequence, as the OTB toolkit does. A
+    result shorter than the ground truth is padded per the preset (a warning names it); a
+    longer one raises ValueError. Dataset sequences without boxes are listed as ``missing``
+    (or ``failed`` when named in ``failed``) and the tracker is scored over the rest.
+    ``fps[tracker][sequence]`` is the tracking FPS of each sequence (optional). The
+    precision score is P at ``precision_threshold`` (default: the dataset's).
+    """
+    index = DatasetIndex.build(dataset, preset, precision_threshold)
+    notes: list[str] = []
+    trackers = {
+        name: evaluate_tracker(index, name, per_seq, fps=(fps or {}).get(name),
+                               failed=(failed or {}).get(name, ()), notes=notes)
+        for name, per_seq in boxes.items()
+    }
+    return assemble(index, trackers, notes, resamples=resamples, seed=seed,
+                    experiment=experiment)
+
+
+def assemble(index: DatasetIndex, trackers: dict[str, TrackerEvaluation],
+             notes: list[str] | None = None, *, resamples: int = DEFAULT_RESAMPLES,
+             seed: int = DEFAULT_SEED, experiment: str = "OPE") -> EvaluationResult:
+    """The result of trackers evaluated one by one (:func:`evaluate_tracker`), with the
+    significance columns, which compare each tracker against the best."""
+    p = index.preset
+    result = EvaluationResult(
+        dataset=index.dataset.name, preset=p.name, preset_description=p.description,
+        precision_threshold=index.threshold, n_dataset_sequences=len(index.names),
+        success_thresholds=p.success_thresholds.copy(), precision_thresholds=index.pthr,
+        norm_thresholds=NORM_THRESHOLDS.copy(), trackers=trackers, significance={},
+        attribute_names={a: index.dataset.attribute_names.get(a, a) for a in index.attr_codes},
+        attribute_sizes={a: len(r) for a, r in index.attr_rows.items()},
+        subset_sizes={k: len(r) for k, r in index.subset_rows.items()},
+        warnings=list(notes or []), resamples=resamples, seed=seed, experiment=experiment,
+    )
+    result.significance = significance(result, resamples, seed)
+    return result
+
+
+def evaluate_tracker(index: DatasetIndex, tname: str,
+                     per_seq: Mapping[str, np.ndarray | list[tuple[int, np.ndarray]]], *,
+                     fps: Mapping[str, float] | None = None, failed: SequenceABC[str] = (),
+                     notes: list[str] | None = None) -> TrackerEvaluation:
+    """One tracker's curves and scores (see :func:`evaluate` for ``per_seq``); a sequence
+    that is not in the dataset is named in ``notes`` and ignored."""
+    p, dataset, names, pos, gts = index.preset, index.dataset, index.names, index.pos, index.gts
+    thr, pthr = index.threshold, index.pthr
+    chosen: dict[int, list[tuple[int, np.ndarray]]] = {}
+    for sname, arr in per_seq.items():
+        canonical = sname if sname in pos else dataset.resolve(sname)
+        if canonical is None:
+            if notes is not None:
+                notes.append(f"{tname}: sequence {sname!r} is not in dataset "
+                             f"{dataset.name!r}; ignored")
+            continue
+        chosen[pos[canonical]] = _as_runs(arr)
+    rows = sorted(chosen)
+    t_failed = sorted({dataset.resolve(f) or f for f in failed} - {names[i] for i in rows})
+    missing = [names[i] for i in range(len(names))
+               if i not in chosen and names[i] not in t_failed]
+    padded: dict[str, int] = {}
+    # One segment per run: TRE / SRE runs start later or from another box, and their
+    # counts are pooled per sequence (divided by the pooled frame count), as OTB does.
+    preds, seg_gts, seg_row, own_rows = [], [], [], []
+    for local_row, i in enumerate(rows):
+        for start, pr in chosen[i]:
+            n_gt = len(gts[i]) - start
+            if not 0 <= start < len(gts[i]):
+                raise ValueError(f"{tname}/{names[i]}: a run starts at frame {start + 1} "
+                                 f"but the sequence has {len(gts[i])} frames")
+            if len(pr) > n_gt:
+                raise ValueError(f"{tname}/{names[i]}: {len(pr)} result rows but the ground "
+                                 f"truth has {n_gt}; a result may not be longer")
+            own_rows.append(len(pr))
+            if len(pr) < n_gt:
+                fill = np.nan if p.pad == "nan" else 0.0
+                short = len(pr)
+                pr = np.vstack([pr, np.full((n_gt - short, 4), fill)])
+                padded[names[i]] = padded.get(names[i], 0) + n_gt - short
+                # the short result is recorded in ``padded`` (the report names the
+                # file); the warning has its own type so callers can tell it apart
+                warnings.warn(f"{tname}/{names[i]}: result has {short} rows, ground "
+                              f"truth {n_gt}; {padding_rule(p, n_gt - short)}",
+                              PaddingWarning, stacklevel=3)
+            preds.append(pr)
+            seg_gts.append(gts[i][start:])
+            seg_row.append(local_row)
+    s_count = len(rows)
+    n_seg = len(preds)
+    if n_seg:
+        seg_len = np.array([len(g) for g in seg_gts], dtype=np.intp)
+        pred = np.concatenate(preds)
+        gt = np.concatenate(seg_gts)
+        starts = np.concatenate([[0], np.cumsum(seg_len)[:-1]]).astype(np.intp)
+        seg = np.repeat(np.arange(n_seg), seg_len)
+        # the tracker's own invalid boxes (NaN, w or h <= 0), before any repair; frame 1 is
+        # the initial box and padding rows are the evaluator's, so neither counts
+        frame_no = np.arange(len(pred)) - np.repeat(starts, seg_len)
+        own = (frame_no >= 1) & (frame_no < np.repeat(np.asarray(own_rows), seg_len))
+        invalid_boxes = int((invalid(pred) & own).sum())
+        prepared = prepare_boxes(pred, gt, p, starts=starts, label=tname)
+        iou, cle, ncle = frame_errors(prepared, gt, p)
+        owner = np.asarray(seg_row, dtype=np.intp)
+        # OPE has one segment per sequence (owner is 0..S-1): no pooling needed
+        one_each = n_seg == s_count
+
+        def pooled(counts: np.ndarray, _owner: np.ndarray = owner,
+                   _n: int = s_count) -> np.ndarray:
+            if one_each:
+                return counts.astype(np.float64)
+            out = np.zeros((_n, *counts.shape[1:]))
+            np.add.at(out, _owner, counts)
+            return out
+
+        lengths = np.bincount(owner, weights=seg_len, minlength=s_count).astype(np.intp)
+        denom = np.maximum(lengths, 1)[:, None].astype(np.float64)
+        succ = pooled(_count_greater(iou, seg, n_seg, p.success_thresholds)) / denom
+        prec = pooled(_count_leq(cle, seg, n_seg, pthr)) / denom
+        norm = pooled(_count_leq(ncle, seg, n_seg, NORM_THRESHOLDS)) / denom
+        hits = np.bincount(seg, weights=(cle <= thr), minlength=n_seg)
+        prec_at = pooled(hits) / denom[:, 0]
+        op_at = pooled(_count_greater(iou, seg, n_seg, OP_THRESHOLDS)) / denom
+    else:
+        invalid_boxes = 0
+        lengths = np.zeros(0, dtype=np.intp)
+        succ = np.zeros((0, p.success_thresholds.size))
+        prec = np.zeros((0, pthr.size))
+        norm = np.zeros((0, NORM_THRESHOLDS.size))
+        prec_at = np.zeros(0)
+        op_at = np.zeros((0, OP_THRESHOLDS.size))
+    t_seqs = [names[i] for i in rows]
+    local = {g: i for i, g in enumerate(rows)}
+    all_rows = np.arange(s_count)
+
+    def pick(group: list[int]) -> np.ndarray:
+        return np.array([local[g] for g in group if g in local], dtype=np.intp)
+
+    agg = (t_seqs, succ, prec, norm, prec_at, op_at)
+    seq_fps = {(dataset.resolve(s) or s): float(v) for s, v in (fps or {}).items()}
+    fvals = np.array([seq_fps.get(s, math.nan) for s in t_seqs], dtype=np.float64)
+    fvals = fvals[np.isfinite(fvals)]
+    return TrackerEvaluation(
+        name=tname, sequences=t_seqs, success=succ, precision=prec, norm_precision=norm,
+        precision_at=prec_at, op_at=op_at, n_frames=lengths,
+        overall=_aggregate(*agg, all_rows),
+        attributes={a: _aggregate(*agg, pick(r)) for a, r in index.attr_rows.items()},
+        subsets={k: _aggregate(*agg, pick(r)) for k, r in index.subset_rows.items()},
+        missing=missing, failed=t_failed, padded=padded, sequence_fps=seq_fps,
+        invalid_boxes=invalid_boxes,
+        fps=float(fvals.mean()) if fvals.size else math.nan,
+    )

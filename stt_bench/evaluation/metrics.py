@@ -1,0 +1,141 @@
+"""Per-frame errors and per-sequence curves: pure numpy, no I/O.
+
+All frames of every sequence are processed in one vectorised pass per tracker: the curves are
+histograms of ``searchsorted`` bins per sequence (``np.bincount``), never a Python loop over
+frames or thresholds."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from stt_bench.boxes import centers
+from stt_bench.boxes import iou as box_iou
+from stt_bench.evaluation.presets import NORM_THRESHOLDS, Preset, _preset, precision_thresholds
+
+#: OP50 / OP75: the fraction of frames whose IoU exceeds these (counted at the thresholds
+#: themselves, not read off a preset's success curve, whose thresholds may be others).
+OP_THRESHOLDS = np.array([0.5, 0.75])
+
+
+def _forward_fill(boxes: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """Replace each row where ``keep`` is False by the last kept row before it.
+
+    ``keep[0]`` must be True for every segment start (frame 1 of each sequence), so a fill
+    never crosses from one sequence into the next when sequences are concatenated.
+    """
+    if keep.all():
+        return boxes
+    src = np.where(keep, np.arange(keep.size), 0)
+    np.maximum.accumulate(src, out=src)
+    return boxes[src]
+
+
+def prepare_boxes(pred: np.ndarray, gt: np.ndarray, preset: str | Preset = "otb",
+                  starts: np.ndarray | None = None, label: str = "result") -> np.ndarray:
+    """The predictions as the preset scores them: frame 1 forced, bad rows repaired.
+
+    ``pred`` and ``gt`` are N x 4 (already the same length); ``starts`` marks the first row of
+    each sequence when several are concatenated (default: row 0 only).
+    """
+    p = _preset(preset)
+    pred = np.array(pred, dtype=np.float64, copy=True).reshape(-1, 4)
+    gt = np.asarray(gt, dtype=np.float64).reshape(-1, 4)
+    if starts is None:
+        starts = np.zeros(1, dtype=np.intp)
+    if p.reject:
+        bad = np.isnan(pred).any(axis=1) | (pred[:, 2:] < 0).any(axis=1)
+        bad[starts] = False  # frame 1 is replaced by the GT anyway
+        if bad.any():
+            row = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"{label}: row {row + 1} has a NaN or negative size "
+                             f"({pred[row].tolist()}); the {p.name} preset rejects it")
+    if p.force_first and not p.repair_before_force:
+        pred[starts] = gt[starts]
+    if p.repair == "otb":
+        keep = ~(np.isnan(pred).any(axis=1) | (pred[:, 2] <= 0) | (pred[:, 3] <= 0))
+        keep[starts] = True
+        pred = _forward_fill(pred, keep)
+    elif p.repair == "zero":
+        keep = ~(pred[:, 2:] == 0).any(axis=1) | np.isnan(gt).any(axis=1)
+        keep[starts] = True
+        pred = _forward_fill(pred, keep)
+    if p.force_first and p.repair_before_force:
+        pred[starts] = gt[starts]
+    return pred
+
+
+def frame_errors(pred: np.ndarray, gt: np.ndarray, preset: str | Preset = "otb"
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-frame IoU, centre error (px) and normalized centre error of *prepared* boxes.
+
+    Invalid ground-truth frames get IoU -1 (a miss for every success threshold) and the
+    preset's invalid centre error (OTB: -1, a hit for every precision threshold).
+    """
+    p = _preset(preset)
+    pred = np.asarray(pred, dtype=np.float64).reshape(-1, 4)
+    gt = np.asarray(gt, dtype=np.float64).reshape(-1, 4)
+    iou = box_iou(pred, gt, p.iou_form)
+    diff = centers(pred) - centers(gt)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cle = np.sqrt((diff ** 2).sum(axis=1))
+        ncle = np.sqrt(((diff / gt[:, 2:]) ** 2).sum(axis=1))
+    all4 = (gt > 0).all(axis=1)  # False for NaN rows (absent target)
+    if p.iou_valid == "all4":
+        iou = np.where(all4, iou, -1.0)
+    if p.center_valid != "none":
+        cvalid = all4 if p.center_valid == "all4" else (centers(gt) > 0).all(axis=1)
+        cle = np.where(cvalid, cle, p.invalid_center)
+        ncle = np.where(cvalid, ncle, -1.0)
+    return iou, cle, ncle
+
+
+# ----------------------------------------------------------------------------- curves
+
+def _count_greater(values: np.ndarray, seg: np.ndarray, n_seg: int,
+                   thr: np.ndarray) -> np.ndarray:
+    """counts[s, j] = #{values > thr[j]} within segment s (NaN never counts)."""
+    t = thr.size
+    v = np.where(np.isnan(values), -np.inf, values)
+    k = np.searchsorted(thr, v, side="left")  # number of thresholds strictly below v
+    hist = np.bincount(seg * (t + 1) + k, minlength=n_seg * (t + 1)).reshape(n_seg, t + 1)
+    return np.cumsum(hist[:, ::-1], axis=1)[:, ::-1][:, 1:]
+
+
+def _count_leq(values: np.ndarray, seg: np.ndarray, n_seg: int,
+               thr: np.ndarray) -> np.ndarray:
+    """counts[s, j] = #{values <= thr[j]} within segment s (NaN never counts)."""
+    t = thr.size
+    v = np.where(np.isnan(values), np.inf, values)
+    k = np.searchsorted(thr, v, side="left")  # first threshold >= v
+    hist = np.bincount(seg * (t + 1) + k, minlength=n_seg * (t + 1)).reshape(n_seg, t + 1)
+    return np.cumsum(hist, axis=1)[:, :t]
+
+
+def sequence_curves(pred: np.ndarray, gt: np.ndarray, preset: str | Preset = "otb",
+                    precision_threshold: float = 20.0) -> dict[str, np.ndarray | float]:
+    """Success, precision and normalized-precision curves of one sequence.
+
+    ``pred`` must have as many rows as ``gt`` (use :func:`evaluate` for padding rules).
+    Returns the three curves, their thresholds and the sequence's AUC and precision score.
+    """
+    p = _preset(preset)
+    gt = np.asarray(gt, dtype=np.float64).reshape(-1, 4)
+    pred = np.asarray(pred, dtype=np.float64).reshape(-1, 4)
+    if pred.shape != gt.shape:
+        raise ValueError(f"expected {gt.shape[0]} boxes, got {pred.shape[0]}")
+    prepared = prepare_boxes(pred, gt, p)
+    iou, cle, ncle = frame_errors(prepared, gt, p)
+    seg = np.zeros(len(gt), dtype=np.intp)
+    n = max(len(gt), 1)
+    pthr = precision_thresholds(precision_threshold)
+    succ = _count_greater(iou, seg, 1, p.success_thresholds)[0] / n
+    prec = _count_leq(cle, seg, 1, pthr)[0] / n
+    norm = _count_leq(ncle, seg, 1, NORM_THRESHOLDS)[0] / n
+    return {
+        "success_thresholds": p.success_thresholds.copy(), "success_curve": succ,
+        "precision_thresholds": pthr, "precision_curve": prec,
+        "norm_thresholds": NORM_THRESHOLDS.copy(), "norm_precision_curve": norm,
+        "success_auc": float(succ.mean()),
+        "precision": float(np.count_nonzero(cle <= precision_threshold) / n),
+        "iou": iou, "center_error": cle,
+    }
