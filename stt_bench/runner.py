@@ -351,8 +351,8 @@ def run_benchmark(
 
     Complete runs are skipped unless ``force``; failures are recorded and the run goes on.
     ``executor`` decides where jobs run (default: this process for ``jobs`` 1, else
-    ``jobs`` local worker processes; with ``timeout_frame`` / ``timeout_seq`` and ``jobs`` 1,
-    a watched child process that is killed when a tracker hangs, see
+    ``jobs`` local worker processes; with ``timeout_frame`` / ``timeout_seq``, ``jobs``
+    watched child processes, one of which is killed and replaced when its tracker hangs, see
     :mod:`stt_bench.watchdog`). Returns what happened; the caller decides the exit
     status.
     """
@@ -413,10 +413,11 @@ def _run_locked(registry: Registry, store: ResultStore, dataset: Dataset, tracke
                 todo.append(JobSpec(dataset.name, name, seq, dict(overrides.get(name, {})),
                                     seed, store.root, exp, plan))
 
-    if executor is None and jobs == 1 and (timeout_frame or timeout_seq):
+    if executor is None and (timeout_frame or timeout_seq):
         from stt_bench.watchdog import WatchedExecutor
 
-        executor = WatchedExecutor(list(plugins), threads, timeout_frame, timeout_seq)
+        executor = WatchedExecutor(list(plugins), threads, timeout_frame, timeout_seq,
+                                   workers=jobs)
     if executor is None:
         executor = (LocalExecutor(registry) if jobs == 1
                     else ProcessExecutor(jobs, threads, list(plugins)))

@@ -93,11 +93,11 @@ def test_help_and_report_never_import_torch(toy_root: Path, tmp_path: Path) -> N
     assert proc.stdout.strip().splitlines()[-1] == "False", proc.stdout + proc.stderr
 
 
-@pytest.mark.parametrize("how", ["hang", "exit"])
+@pytest.mark.parametrize(("how", "jobs"), [("hang", 1), ("exit", 1), ("hang", 2)])
 def test_a_hung_or_dying_tracker_is_killed_and_the_run_goes_on(toy_root: Path, tmp_path: Path,
-                                                               how: str) -> None:
+                                                               how: str, jobs: int) -> None:
     proc = _cli(toy_root, tmp_path, "--trackers", "toy-hang,toy-static", "--set",
-                f"toy-hang.how={how}", "--timeout-frame", "3", "--quiet")
+                f"toy-hang.how={how}", "--timeout-frame", "3", "--jobs", str(jobs), "--quiet")
     assert proc.returncode == 1, proc.stderr
     expected = ("hung on frame 5: no answer for 3 s (--timeout-frame)" if how == "hang"
                 else "the tracker's process died on frame 5 (exit code 3)")
@@ -110,6 +110,8 @@ def test_a_hung_or_dying_tracker_is_killed_and_the_run_goes_on(toy_root: Path, t
     manifest = json.loads((tmp_path / "toy" / "toy-hang" / "run.json").read_text())
     assert manifest["timeouts"] == {"frame_s": 3.0, "sequence_s": None}
     assert manifest["status"] == "finished with failures"
+    assert manifest["executor"] == {"name": "watched", "workers": jobs,
+                                    "concurrent_per_host": jobs}
 
 
 def test_a_second_run_into_the_same_folder_is_refused(toy_root: Path, tmp_path: Path) -> None:
