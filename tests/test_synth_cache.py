@@ -2,23 +2,18 @@
 
 from __future__ import annotations
 
+import ast
 import json
 import os
+import re
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
-from stt_synth import cache
-from stt_synth.cache import (
-    MANIFEST,
-    ensure_preset,
-    generate_preset,
-    load_generated,
-    preset_cache_dir,
-    preset_key,
-    verify_manifest,
-)
+from stt_synth import cache, store
+from stt_synth.cache import ensure_preset, generate_preset, preset_cache_dir, preset_key
 from stt_synth.presets import (
     FULL_TOOL_COUNTS,
     Preset,
@@ -26,6 +21,7 @@ from stt_synth.presets import (
     get_preset,
 )
 from stt_synth.render import CHALLENGES, SceneConfig
+from stt_synth.store import MANIFEST, load_generated, verify_manifest
 
 from stt_bench.datasets.base import DatasetError
 
@@ -235,3 +231,74 @@ def test_package_exports_are_lazy_and_point_at_the_implementations() -> None:
     assert synthetic.get_preset is get_preset
     with pytest.raises(AttributeError):
         _ = synthetic.no_such_name
+
+
+# --- the source digest in the cache key -----------------------------------------------------
+
+
+def _package_copy(dest: Path, edit: dict[str, Callable[[str], str]] | None = None) -> Path:
+    """The generator's source files copied to ``dest``, each passed through ``edit[name]``."""
+    here = Path(store.__file__).parent
+    dest.mkdir()
+    for name in store.SOURCES:
+        text = (here / name).read_text()
+        (dest / name).write_text((edit or {}).get(name, lambda t: t)(text))
+    return dest
+
+
+def _as_before_the_move(text: str) -> str:
+    """Imports as they read in stt_bench/datasets/synthetic, reordered and re-wrapped."""
+    text = re.sub(r"^(\s*from )stt_synth\.", r"\1stt_bench.datasets.synthetic.", text,
+                  flags=re.M)
+    return text.replace("import hashlib\nimport json\n", "import json\n\nimport hashlib\n")
+
+
+def test_an_import_only_change_keeps_the_source_digest(tmp_path: Path) -> None:
+    assert store.source_digest(_package_copy(tmp_path / "same")) == store.source_digest()
+    moved = _package_copy(tmp_path / "moved", {n: _as_before_the_move for n in store.SOURCES})
+    assert (moved / "cache.py").read_text() != (tmp_path / "same" / "cache.py").read_text()
+    assert store.source_digest(moved) == store.source_digest()
+
+
+def test_a_code_change_changes_the_source_digest(tmp_path: Path) -> None:
+    edited = _package_copy(tmp_path / "edited", {
+        "render.py": lambda t: t.replace('CHALLENGES = ("IV",', 'CHALLENGES = ("IV", "XX",')})
+    assert store.source_digest(edited) != store.source_digest()
+
+
+def test_only_import_statements_are_left_out_of_the_digest() -> None:
+    strip = store.code_without_imports
+    src = (b"from a import (\n    b,\n    c,\n)\nimport d\n\n\ndef f():\n    import e\n"
+           b"    return 1\n")
+    other = (b"import d\nfrom z.a import (b,\n                 c)\n\ndef f():\n"
+             b"    from x import e\n    return 1\n")
+    assert strip(src) == strip(other) == b"def f():\n    return 1\n"
+    assert strip(src.replace(b"return 1", b"return 2")) != strip(src)
+    # a statement sharing a line with an import still counts
+    assert strip(b"import os; X = 1\n") != strip(b"import os; X = 2\n")
+    assert strip(b"x = 'import y'\n") == b"x = 'import y'\n"  # text in a string is code
+
+
+def test_the_generator_modules_import_each_other_without_a_circle() -> None:
+    here = Path(store.__file__).parent
+    graph: dict[str, set[str]] = {}
+    for path in here.glob("*.py"):
+        tree = ast.parse(path.read_text())
+        graph[path.stem] = {n.module.split(".")[1] for n in ast.walk(tree)
+                            if isinstance(n, ast.ImportFrom) and n.module
+                            and n.module.startswith("stt_synth.")}
+    state: dict[str, int] = {}
+
+    def visit(mod: str, path: tuple[str, ...]) -> None:  # depth-first, lazy imports included
+        if state.get(mod) == 2:
+            return
+        assert state.get(mod) != 1, f"import circle: {' -> '.join((*path, mod))}"
+        state[mod] = 1
+        for dep in graph.get(mod, ()):
+            visit(dep, (*path, mod))
+        state[mod] = 2
+
+    for mod in graph:
+        visit(mod, ())
+    assert "cache" not in graph["stills"] and "stills" not in graph["store"]
+

@@ -10,8 +10,8 @@ import importlib
 from typing import Any
 
 _EXPORTS = {
-    "generate_preset": "cache", "ensure_preset": "cache", "load_generated": "cache",
-    "verify_manifest": "cache", "cache_root": "cache", "preset_key": "cache",
+    "generate_preset": "cache", "ensure_preset": "cache", "preset_key": "cache",
+    "load_generated": "store", "verify_manifest": "store", "cache_root": "store",
     "get_preset": "presets", "PRESETS": "presets", "Preset": "presets",
     "SequencePlan": "presets",
     "SceneConfig": "render", "render_sequence": "render", "render_sequence_detailed": "render",

@@ -11,7 +11,8 @@ from stt_bench.datasets.base import Dataset, DatasetSpec
 
 def _preset_loader(name: str) -> Callable[[Path | None], Dataset]:
     def load(root: Path | None) -> Dataset:
-        from stt_synth.cache import ensure_preset, load_generated
+        from stt_synth.cache import ensure_preset
+        from stt_synth.store import load_generated
 
         # --root: a folder written by `stt-bench dataset generate`; else the cache
         return load_generated(root if root is not None else ensure_preset(name))

@@ -22,9 +22,18 @@ import cv2
 import numpy as np
 
 from stt_bench.datasets.base import Dataset, DatasetError
+from stt_synth.store import (
+    SequenceJob,
+    cache_root,
+    generate_into,
+    load_generated,
+    source_digest,
+    verify_manifest,
+    write_dataset,
+)
 
 __all__ = ["STILLS_VERSION", "StillsConfig", "available_photos", "ensure_stills", "load_stills",
-           "render_still_sequence", "write_stills"]
+           "render_still_sequence", "stills_key", "write_stills"]
 
 STILLS_VERSION = "1"
 SUBSET = "stills"
@@ -221,11 +230,10 @@ def render_still_sequence(config: StillsConfig, index: int
     return frames, boxes, attrs
 
 
-def _stills_key(config: StillsConfig) -> str:
+def stills_key(config: StillsConfig) -> str:
+    """The content key of ``config``'s stills (what the cache folder and dataset.json carry)."""
     photos = sorted(available_photos())  # first: a clear error when scikit-image is missing
     import skimage
-
-    from stt_synth.cache import source_digest
 
     blob = json.dumps({"v": STILLS_VERSION, "source": source_digest(),
                        "config": dataclasses.asdict(config),
@@ -236,8 +244,6 @@ def _stills_key(config: StillsConfig) -> str:
 
 def write_stills(config: StillsConfig, out: Path, progress: bool = True) -> Path:
     """Render the stills of ``config`` into ``out`` (same layout and manifest as the presets)."""
-    from stt_synth.cache import SequenceJob, write_dataset
-
     def job(k: int) -> SequenceJob:
         def render(sink):  # noqa: ANN001, ANN202 - a SequenceJob renderer
             frames, gt, fa = render_still_sequence(config, k)
@@ -251,7 +257,7 @@ def write_stills(config: StillsConfig, out: Path, progress: bool = True) -> Path
 
     info = {"name": "stt-stills", "description": f"{config.n_sequences} real-photo training "
             f"sequences of {config.n_frames} frames at {config.width}x{config.height}",
-            "generator": STILLS_VERSION, "key": _stills_key(config), "precision_threshold": 20.0,
+            "generator": STILLS_VERSION, "key": stills_key(config), "precision_threshold": 20.0,
             "attribute_names": {"SV": "scale variation", "IPR": "in-plane rotation"}}
     return write_dataset(out, info, [job(k) for k in range(config.n_sequences)], CODES,
                          progress)
@@ -262,10 +268,8 @@ def ensure_stills(config: StillsConfig | None = None, progress: bool = True) -> 
     import shutil
     import sys
 
-    from stt_synth.cache import cache_root, generate_into, verify_manifest
-
     config = config or StillsConfig()
-    final = cache_root() / "synthetic" / f"stt-stills-{_stills_key(config)}"
+    final = cache_root() / "synthetic" / f"stt-stills-{stills_key(config)}"
     if final.is_dir():
         problem = verify_manifest(final)
         if problem is None:
@@ -278,6 +282,4 @@ def ensure_stills(config: StillsConfig | None = None, progress: bool = True) -> 
 def load_stills(config: StillsConfig | None = None, root: Path | None = None,
                 progress: bool = True) -> Dataset:
     """stt-stills as a Dataset (split "train"), from ``root`` or the cache."""
-    from stt_synth.cache import load_generated
-
     return load_generated(root if root is not None else ensure_stills(config, progress))
