@@ -137,14 +137,16 @@ def run(trackers: Sequence[str] | str, dataset: str | Dataset = DEFAULT_DATASET,
         scheduler: str | None = None, timing: str = "parallel", force: bool = False,
         progress: bool = True, plugins: Sequence[str] = (),
         command: list[str] | None = None, timeout_frame: float | None = 300.0,
-        timeout_seq: float | None = None) -> RunSummary:
+        timeout_seq: float | None = None,
+        memory_limit: float | str | None = "auto") -> RunSummary:
     """Run ``trackers`` on ``dataset`` under ``experiment`` and store the results.
 
     ``params[tracker]`` holds parameter overrides (values or ``--set`` strings). Complete
-    runs under ``results`` are skipped (resume) unless ``force``. On this machine with
-    ``jobs=1`` the jobs run in a watched child process: a tracker that gives no frame for
-    ``timeout_frame`` seconds, or whose run exceeds ``timeout_seq``, is killed and recorded
-    as failed with its frame, and the run goes on (None: no watchdog). Returns the
+    runs under ``results`` are skipped (resume) unless ``force``. On this machine the jobs
+    run in ``jobs`` watched child processes: a tracker that gives no frame for
+    ``timeout_frame`` seconds, or whose run exceeds ``timeout_seq``, or whose process uses
+    more than ``memory_limit`` MiB (``"auto"``: 80% of the machine's memory), is killed and
+    recorded as failed with its frame, and the run goes on (None: no limit). Returns the
     :class:`~stt_bench.runner.RunSummary` (outcomes, failures, unavailable trackers).
     """
     from stt_bench.runner import run_benchmark
@@ -174,7 +176,7 @@ def run(trackers: Sequence[str] | str, dataset: str | Dataset = DEFAULT_DATASET,
                              progress=progress, plugins=list(plugins),
                              command=command if command is not None else sys.argv,
                              experiment=exp, executor=ex, timeout_frame=timeout_frame,
-                             timeout_seq=timeout_seq)
+                             timeout_seq=timeout_seq, memory_limit=memory_limit)
     finally:
         close = getattr(ex, "close", None)
         if callable(close):

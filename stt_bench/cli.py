@@ -121,7 +121,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         scheduler=args.scheduler, timing=args.timing, force=args.force,
         progress=not args.quiet, plugins=args.plugin or [],
         command=["stt-bench", *sys.argv[1:]],
-        timeout_frame=args.timeout_frame or None, timeout_seq=args.timeout_seq or None)
+        timeout_frame=args.timeout_frame or None, timeout_seq=args.timeout_seq or None,
+        memory_limit="auto" if args.memory_limit is None else args.memory_limit or None)
     ran = [name for name in trackers if name not in summary.unavailable]
     if not ran:
         raise UsageError("no tracker could run: " + "; ".join(
@@ -268,9 +269,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--threads", type=int, help="threads per job (default: cores / jobs)")
     run.add_argument("--timeout-frame", type=float, default=300.0, metavar="S",
                      help="a tracker that gives no frame for S seconds is killed and its run "
-                          "recorded as failed (default 300; 0: no watchdog; --jobs 1)")
+                          "recorded as failed (default 300; 0: no watchdog)")
     run.add_argument("--timeout-seq", type=float, default=0.0, metavar="S",
                      help="the same for a whole run of a sequence (default 0: none)")
+    run.add_argument("--memory-limit", type=float, metavar="MIB",
+                     help="the same for a job whose process uses more than MIB MiB of memory "
+                          "(default: 80%% of this machine's; 0: none)")
     run.add_argument("--executor", default="local", choices=["local", "dask"],
                      help="where jobs run: local (this machine; --jobs processes) or dask "
                           "(pip install stt-bench[dask]; see docs/distributed.md)")

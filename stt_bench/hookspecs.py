@@ -8,12 +8,55 @@ after the hooks below. Register it with an entry point in the ``stt_bench`` grou
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
 import pluggy
+
+if TYPE_CHECKING:  # annotations only: `import stt_bench` stays free of argparse
+    import argparse
+
+__all__ = ["COMMAND_GROUPS", "PROJECT", "CommandSpec", "hookimpl", "hookspec"]
 
 PROJECT = "stt_bench"
 
 hookspec = pluggy.HookspecMarker(PROJECT)
 hookimpl = pluggy.HookimplMarker(PROJECT)
+
+#: The commands a plugin may add actions to (``stt-bench dataset ACTION``).
+COMMAND_GROUPS = ("dataset",)
+
+
+@dataclass(frozen=True)
+class CommandSpec:
+    """One action a plugin adds to the command line: ``stt-bench GROUP NAME``.
+
+    ``arguments(parser)`` adds the action's options to its (argparse) parser; ``run(args)``
+    runs it with the parsed namespace and returns the exit status (None counts as 0). The spec
+    is collected every time ``stt-bench dataset`` starts, so build it without importing
+    anything heavy: import what ``run`` needs inside ``run``.
+    """
+
+    name: str
+    help: str
+    run: Callable[[argparse.Namespace], int | None]
+    arguments: Callable[[argparse.ArgumentParser], None] | None = None
+    description: str = ""
+    group: str = "dataset"
+    source: str = ""  # set by the registry: the plugin that contributed it
+
+    def __post_init__(self) -> None:
+        if self.group not in COMMAND_GROUPS:
+            raise ValueError(f"command {self.name!r}: group {self.group!r} is not one of "
+                             f"{', '.join(COMMAND_GROUPS)}")
+        if not self.name or self.name.startswith("-") or any(c.isspace() for c in self.name):
+            raise ValueError(f"command name {self.name!r}: expected one word, e.g. generate")
+
+    @property
+    def command(self) -> str:
+        """The words that start it after ``stt-bench``, e.g. ``dataset generate``."""
+        return f"{self.group} {self.name}"
 
 
 @hookspec
@@ -24,3 +67,9 @@ def stt_bench_trackers() -> list:  # list[stt_bench.TrackerSpec]
 @hookspec
 def stt_bench_datasets() -> list:  # list[stt_bench.DatasetSpec]
     """Return the :class:`stt_bench.DatasetSpec` objects this plugin contributes."""
+
+
+@hookspec
+def stt_bench_cli_commands() -> list:  # list[CommandSpec]
+    """Return the :class:`CommandSpec` objects (``stt-bench dataset`` actions) this plugin
+    contributes."""

@@ -1,7 +1,8 @@
 """Plugin discovery (entry points, --plugin, STT_BENCH_PLUGINS) and name resolution.
 
 A plugin that fails to import or whose hook raises is reported as one warning line and left
-out; everything else keeps working. Two specs with one name are an error naming both sources.
+out; everything else keeps working. Two specs with one name (trackers, datasets, or command
+line actions) are an error naming both sources.
 """
 
 from __future__ import annotations
@@ -21,12 +22,21 @@ import pluggy
 
 from stt_bench import hookspecs
 from stt_bench.datasets.base import Dataset, DatasetSpec
+from stt_bench.hookspecs import CommandSpec
 from stt_bench.tracker import Tracker, TrackerSpec, TrackerUnavailable, build_params
 
 __all__ = ["PluginWarning", "Registry", "RegistryError"]
 
 ENTRY_POINT_GROUP = "stt_bench"
 ENV_PLUGINS = "STT_BENCH_PLUGINS"
+
+_Spec = TrackerSpec | DatasetSpec | CommandSpec
+# hook -> the spec type it must return, and what a name clash calls its items
+_HOOKS: dict[str, tuple[type, str]] = {
+    "stt_bench_trackers": (TrackerSpec, "trackers"),
+    "stt_bench_datasets": (DatasetSpec, "datasets"),
+    "stt_bench_cli_commands": (CommandSpec, "command line actions"),
+}
 
 
 class RegistryError(LookupError):
@@ -76,6 +86,7 @@ class Registry:
                                lambda r=ref: _import_plugin(r), ref, "")
         self._trackers: dict[str, TrackerSpec] | None = None
         self._datasets: dict[str, DatasetSpec] | None = None
+        self._commands: dict[str, CommandSpec] | None = None
 
     def _warn(self, message: str) -> None:
         self.problems.append(message)
@@ -102,6 +113,7 @@ class Registry:
         self.versions[name] = version or str(getattr(module, "__version__", ""))
 
     def _collect(self, hook_name: str) -> dict[str, Any]:
+        expected, kind = _HOOKS[hook_name]
         found: dict[str, Any] = {}
         hook = getattr(self.pm.hook, hook_name)
         for impl in hook.get_hookimpls():
@@ -111,7 +123,6 @@ class Registry:
                 self._warn(f"stt-bench: plugin {impl.plugin_name!r} failed in {hook_name}: "
                            f"{type(exc).__name__}: {exc}")
                 continue
-            expected = TrackerSpec if hook_name.endswith("trackers") else DatasetSpec
             wrong = [s for s in specs if not isinstance(s, expected)]
             if wrong:  # one bad plugin must not take the registry down with it
                 self._warn(f"stt-bench: plugin {impl.plugin_name!r} returned "
@@ -120,13 +131,13 @@ class Registry:
                 continue
             for spec in specs:
                 spec = _with_source(spec, impl.plugin_name, self.versions.get(impl.plugin_name))
-                if spec.name in found:
-                    kind = "trackers" if hook_name.endswith("trackers") else "datasets"
+                key = spec.command if isinstance(spec, CommandSpec) else spec.name
+                if key in found:
                     raise RegistryError(
-                        f"two {kind} are named {spec.name!r}: one from plugin "
-                        f"{found[spec.name].source!r}, one from plugin {spec.source!r}; "
+                        f"two {kind} are named {key!r}: one from plugin "
+                        f"{found[key].source!r}, one from plugin {spec.source!r}; "
                         "uninstall or rename one of them")
-                found[spec.name] = spec
+                found[key] = spec
         return dict(sorted(found.items()))
 
     # --- trackers ----------------------------------------------------------------------
@@ -170,13 +181,21 @@ class Registry:
         spec = self.dataset_spec(name)
         return spec.load(Path(root).expanduser() if root is not None else None)
 
+    # --- command line ------------------------------------------------------------------
+
+    def commands(self) -> dict[str, CommandSpec]:
+        """The actions plugins add to the command line, by their words ("dataset generate")."""
+        if self._commands is None:
+            self._commands = self._collect("stt_bench_cli_commands")
+        return self._commands
+
 
 def _with_source(spec: Any, plugin: str, version: str | None) -> Any:
     import dataclasses
 
-    if not isinstance(spec, TrackerSpec | DatasetSpec):
+    if not isinstance(spec, _Spec):
         raise RegistryError(f"plugin {plugin!r} returned {type(spec).__name__}, "
-                            "expected TrackerSpec or DatasetSpec")
+                            "expected TrackerSpec, DatasetSpec or CommandSpec")
     changes: dict[str, Any] = {"source": plugin}
     if isinstance(spec, TrackerSpec) and not spec.version and version:
         changes["version"] = version

@@ -345,6 +345,7 @@ def run_benchmark(
     executor: Executor | None = None,
     timeout_frame: float | None = None,
     timeout_seq: float | None = None,
+    memory_limit: float | str | None = None,
 ) -> RunSummary:
     """Run every (tracker, sequence, run) job of ``experiment`` (default OPE) on ``dataset``
     and store the results.
@@ -353,8 +354,9 @@ def run_benchmark(
     ``executor`` decides where jobs run (default: this process for ``jobs`` 1, else
     ``jobs`` local worker processes; with ``timeout_frame`` / ``timeout_seq``, ``jobs``
     watched child processes, one of which is killed and replaced when its tracker hangs, see
-    :mod:`stt_bench.watchdog`). Returns what happened; the caller decides the exit
-    status.
+    :mod:`stt_bench.watchdog`; the same for ``memory_limit``, MiB of memory per job process,
+    ``"auto"``: :func:`stt_bench.watchdog.default_memory_limit`). Returns what happened; the
+    caller decides the exit status.
     """
     exp = experiment if experiment is not None else OPE()
     overrides = overrides or {}
@@ -381,12 +383,20 @@ def run_benchmark(
     params = {name: params_to_dict(built[name]) for name in trackers}
     for name in trackers:
         _check_params(store, dataset.name, name, params[name], force, exp.folder)
+    if memory_limit == "auto":
+        from stt_bench.watchdog import default_memory_limit
+
+        memory_limit = default_memory_limit()
+    elif isinstance(memory_limit, str) or (memory_limit is not None and memory_limit < 0):
+        raise RunError(f"--memory-limit must be MiB (0 or None: none) or 'auto', not "
+                       f"{memory_limit!r}")
 
     # One run at a time per results folder: a second one is refused with one line.
     with RunLock(store.root / dataset.name):
         return _run_locked(registry, store, dataset, trackers, specs, params, overrides,
                            plugins, jobs, threads, force, seed, progress, command, exp,
-                           executor, timeout_frame, timeout_seq, unavailable)
+                           executor, timeout_frame, timeout_seq, memory_limit or None,
+                           unavailable)
 
 
 def _run_locked(registry: Registry, store: ResultStore, dataset: Dataset, trackers: list[str],
@@ -395,7 +405,7 @@ def _run_locked(registry: Registry, store: ResultStore, dataset: Dataset, tracke
                 threads: int, force: bool, seed: int, progress: bool,
                 command: list[str] | None, exp: Experiment, executor: Executor | None,
                 timeout_frame: float | None, timeout_seq: float | None,
-                unavailable: dict[str, str]) -> RunSummary:
+                memory_limit: float | None, unavailable: dict[str, str]) -> RunSummary:
     """run_benchmark's body, under the results folder's lock."""
     summary = RunSummary(dataset.name, store.root, unavailable=unavailable)
     plans = {seq.name: exp.plan(seq) for seq in dataset}
@@ -413,11 +423,11 @@ def _run_locked(registry: Registry, store: ResultStore, dataset: Dataset, tracke
                 todo.append(JobSpec(dataset.name, name, seq, dict(overrides.get(name, {})),
                                     seed, store.root, exp, plan))
 
-    if executor is None and (timeout_frame or timeout_seq):
+    if executor is None and (timeout_frame or timeout_seq or memory_limit):
         from stt_bench.watchdog import WatchedExecutor
 
         executor = WatchedExecutor(list(plugins), threads, timeout_frame, timeout_seq,
-                                   workers=jobs)
+                                   workers=jobs, memory_limit=memory_limit)
     if executor is None:
         executor = (LocalExecutor(registry) if jobs == 1
                     else ProcessExecutor(jobs, threads, list(plugins)))
@@ -458,6 +468,7 @@ def _run_locked(registry: Registry, store: ResultStore, dataset: Dataset, tracke
                          "concurrent_per_host": executor.concurrent_per_host},
             "timeouts": {"frame_s": getattr(executor, "timeout_frame", None),
                          "sequence_s": getattr(executor, "timeout_seq", None)},
+            "memory_limit_mib": getattr(executor, "memory_limit", None),
             "workers": {label(o): o.worker for o in mine},
             "environment": env,
         })

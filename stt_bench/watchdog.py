@@ -9,6 +9,13 @@ on, a fresh child takes its place and the other jobs go on. Results are written 
 
 :class:`WatchedChild` is one such child; the Dask executor drives one per worker process the
 same way (:meth:`WatchedChild.run_job`).
+
+A memory limit is enforced the same way: the child puts its resident memory (RSS, from
+``/proc/self/statm``) in each frame's report and the parent also reads it from
+``/proc/<pid>/statm`` twice a second, so a leaking tracker is killed with the frame it was on.
+Not ``RLIMIT_AS`` / ``RLIMIT_DATA``: they count address space that torch, BLAS and CUDA
+reserve without using, and turn an overrun into a ``MemoryError`` (or a NULL from malloc)
+inside whatever library asked, which a tracker may catch or crash on.
 """
 
 from __future__ import annotations
@@ -38,7 +45,8 @@ from stt_bench.runner import (
     where_am_i,
 )
 
-__all__ = ["DEFAULT_TIMEOUT_FRAME", "Limits", "WatchedChild", "WatchedExecutor"]
+__all__ = ["DEFAULT_MEMORY_SHARE", "DEFAULT_TIMEOUT_FRAME", "Limits", "WatchedChild",
+           "WatchedExecutor", "default_memory_limit"]
 
 #: seconds without a frame before a job counts as hung (a first-frame training of a deep
 #: tracker on a slow CPU takes tens of seconds; nothing legitimate takes minutes)
@@ -48,6 +56,11 @@ STARTUP_TIMEOUT = 300.0
 #: the parent looks at its children at least this often, even when none says anything (a
 #: child whose pipe a grandchild still holds open dies without an end-of-file)
 POLL_S = 1.0
+#: the parent reads a busy child's memory this often between its frame reports
+MEMORY_POLL_S = 0.5
+#: the default --memory-limit per job: this share of the machine's (or container's) memory,
+#: so a leak is stopped before the kernel's OOM killer picks a victim (maybe the run itself)
+DEFAULT_MEMORY_SHARE = 0.8
 
 # The child's own start: the stt_bench it must import is the parent's, wherever it lives.
 _CHILD_CODE = ("import sys; sys.path.insert(0, sys.argv[2]); "
@@ -60,10 +73,43 @@ class Limits:
 
     timeout_frame: float | None = DEFAULT_TIMEOUT_FRAME
     timeout_seq: float | None = None
+    memory_mib: float | None = None
 
-    @property
-    def any(self) -> bool:
-        return bool(self.timeout_frame or self.timeout_seq)
+
+def _read_int(path: str) -> int | None:
+    try:
+        return int(Path(path).read_text().split()[0])
+    except (OSError, ValueError, IndexError):  # absent, or cgroup v2's "max"
+        return None
+
+
+def default_memory_limit() -> int | None:
+    """MiB: :data:`DEFAULT_MEMORY_SHARE` of this machine's memory, or of its cgroup's limit
+    when that is lower (a container); None where neither is known."""
+    sizes = []
+    with contextlib.suppress(ValueError, OSError, AttributeError):
+        sizes.append(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        limit = _read_int(path)
+        if limit and limit < 2**60:  # cgroup v1 writes "no limit" as a huge number
+            sizes.append(limit)
+    return int(min(sizes) * DEFAULT_MEMORY_SHARE / 2**20) if sizes else None
+
+
+_PAGE = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
+
+
+def rss_mib(pid: int | str = "self") -> float | None:
+    """Resident memory of process ``pid`` in MiB (Linux ``/proc``); None where unknown."""
+    try:
+        with open(f"/proc/{pid}/statm", "rb") as fh:
+            return int(fh.read().split()[1]) * _PAGE / 2**20
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def _mib(value: float) -> str:
+    return f"{value:.0f}" if float(value).is_integer() else f"{value:g}"
 
 
 def _die_with_parent() -> None:
@@ -85,13 +131,13 @@ def _child_main(fd: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     warnings.simplefilter("ignore")  # the parent reported plugin problems already
     conn = Connection(fd)
-    path, plugins, threads, env_plugins = conn.recv()
+    path, plugins, threads, env_plugins, measure = conn.recv()
     sys.path[:] = list(dict.fromkeys([*path, *sys.path]))  # module plugins the parent found
     configure_threads(threads)
     from stt_bench.registry import Registry
 
     registry = Registry(plugins, env=env_plugins)
-    conn.send(("ready", os.getpid()))  # start-up is not the first frame's time
+    conn.send(("ready", rss_mib()))  # start-up is not the first frame's time
     while True:
         try:
             job = conn.recv()
@@ -102,8 +148,8 @@ def _child_main(fd: int) -> None:
         beats = [0]
 
         def beat(n: list[int] = beats) -> None:
-            n[0] += 1
-            conn.send(("frame", n[0]))
+            n[0] += 1  # with the memory now, so that a leak is caught on the frame it grew
+            conn.send(("frame", (n[0], rss_mib() if measure else None)))
 
         conn.send(("done", compute_job(registry, job, on_frame=beat)))
 
@@ -127,8 +173,11 @@ class WatchedChild:
         self.job: JobSpec | None = None
         self.started = self.last = 0.0
         self.frame = 0  # frames this job has reported
+        self.ready_mib: float | None = None  # its memory when it was ready
+        self.next_memory = float("inf")
         with contextlib.suppress(OSError):
-            here.send((list(sys.path), list(plugins), self.threads, env_plugins))
+            here.send((list(sys.path), list(plugins), self.threads, env_plugins,
+                       bool(limits.memory_mib)))
 
     # --- state -------------------------------------------------------------------------------
 
@@ -147,12 +196,15 @@ class WatchedChild:
             times.append(self.last + self.limits.timeout_frame)
         if self.limits.timeout_seq:
             times.append(self.started + self.limits.timeout_seq)
+        if self.limits.memory_mib:
+            times.append(self.next_memory)
         return min(times)
 
     def give(self, job: JobSpec) -> None:
         assert self.ready and self.job is None and self.conn is not None
         self.job, self.frame = job, 0
         self.started = self.last = time.monotonic()
+        self.next_memory = self.started + MEMORY_POLL_S
         with contextlib.suppress(OSError):  # it has died: the next read says so
             self.conn.send(job)
 
@@ -175,16 +227,19 @@ class WatchedChild:
             except (EOFError, OSError):
                 return self._died(bar)
             if kind == "ready":
-                self.ready = True
+                self.ready, self.ready_mib = True, value
             elif kind == "frame":
-                self.frame, self.last = int(value), time.monotonic()
+                self.frame, self.last = int(value[0]), time.monotonic()
                 if bar is not None:
                     bar.update(1)
+                if self._over(value[1]):  # grown on the frame just reported
+                    return self._fail(self._too_big(self._frame_no() - 1), bar)
             elif kind == "done":
                 outcome: JobOutcome = value
                 job, self.job = self.job, None
                 if bar is not None and outcome.status == "failed" and job is not None:
                     bar.update(max(0, job.frames - self.frame))
+                self._recycle_if_bloated()
                 return outcome
         if self.proc.poll() is not None:  # dead, though its pipe is still open somewhere
             return self._died(bar)
@@ -196,6 +251,12 @@ class WatchedChild:
         now = time.monotonic()
         if now < self.deadline():
             return None
+        if self.job is not None and now >= self.next_memory:
+            self.next_memory = now + MEMORY_POLL_S
+            if self._over(rss_mib(self.proc.pid)):  # grown inside the frame it is on
+                return self._fail(self._too_big(self._frame_no()), bar)
+            if now < self.deadline():
+                return None
         if not self.ready:
             code = self.proc.poll()
             self.kill()
@@ -209,6 +270,25 @@ class WatchedChild:
             why = (f"hung on frame {self._frame_no()}: no answer for "
                    f"{lim.timeout_frame:g} s (--timeout-frame)")
         return self._fail(why, bar)
+
+    def _over(self, mib: float | None) -> bool:
+        return bool(self.limits.memory_mib) and mib is not None and mib > self.limits.memory_mib
+
+    def _too_big(self, frame: int) -> str:
+        assert self.limits.memory_mib
+        return f"used more than {_mib(self.limits.memory_mib)} MiB on frame {frame} " \
+               "(--memory-limit)"
+
+    def _recycle_if_bloated(self) -> None:
+        """A child that kept over half its headroom after a job is replaced: what a job left
+        behind (a leak under the limit, memory the allocator did not give back) must not be
+        charged to the next job."""
+        limit = self.limits.memory_mib
+        if not limit or self.ready_mib is None:
+            return
+        now = rss_mib(self.proc.pid)
+        if now is not None and now > (self.ready_mib + limit) / 2:
+            self.stop()
 
     def _died(self, bar: Any = None) -> JobOutcome | None:
         with contextlib.suppress(subprocess.TimeoutExpired):
@@ -289,15 +369,21 @@ class WatchedExecutor(Executor):
 
     def __init__(self, plugins: list[str], threads: int,
                  timeout_frame: float | None = DEFAULT_TIMEOUT_FRAME,
-                 timeout_seq: float | None = None, workers: int = 1) -> None:
+                 timeout_seq: float | None = None, workers: int = 1,
+                 memory_limit: float | None = None) -> None:
         self.plugins, self.threads = list(plugins), int(threads)
         self.timeout_frame, self.timeout_seq = timeout_frame, timeout_seq
+        self.memory_limit = memory_limit  # MiB per job process
         self.workers = self.concurrent_per_host = max(1, int(workers))
         self._children: list[WatchedChild] = []
+        if memory_limit and rss_mib() is None:
+            warnings.warn("stt-bench: --memory-limit is not enforced on this system (no "
+                          "/proc to read a process's memory from)", RuntimeWarning,
+                          stacklevel=2)
 
     @property
     def limits(self) -> Limits:
-        return Limits(self.timeout_frame, self.timeout_seq)
+        return Limits(self.timeout_frame, self.timeout_seq, self.memory_limit)
 
     def _spawn(self) -> WatchedChild:
         return WatchedChild(self.plugins, self.threads, self.limits)

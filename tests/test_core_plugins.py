@@ -119,3 +119,105 @@ def test_a_hook_returning_the_wrong_type_is_one_warning(tmp_path: Path) -> None:
         reg = Registry([str(bad), str(TOY_PLUGIN)], entry_point_plugins=False, env=False)
         trackers = reg.trackers()
     assert "toy-walk" in trackers and len(reg.problems) == 1
+
+
+# --- command line actions (the stt_bench_cli_commands hook) -----------------------------------
+
+HELLO_PLUGIN = '''\
+import stt_bench
+from stt_bench.hookspecs import CommandSpec
+
+
+def _arguments(parser):
+    parser.add_argument("--who", default="world")
+
+
+def _run(args):
+    print(f"hello {args.who}")
+    return 3
+
+
+@stt_bench.hookimpl
+def stt_bench_cli_commands():
+    return [CommandSpec(name="hello", help="say hello", arguments=_arguments, run=_run)]
+'''
+
+
+def _plugin_file(tmp_path: Path, name: str, text: str) -> Path:
+    path = tmp_path / f"{name}.py"
+    path.write_text(text)
+    return path
+
+
+def test_a_plugin_adds_an_action_under_dataset(tmp_path: Path) -> None:
+    hello = _plugin_file(tmp_path, "hello_plugin", HELLO_PLUGIN)
+    proc = run_cli("dataset", "--plugin", str(hello), "hello", "--who", "you")
+    assert (proc.returncode, proc.stdout, proc.stderr) == (3, "hello you\n", "")
+    proc = run_cli("dataset", "--help", env={"STT_BENCH_PLUGINS": str(hello)})
+    assert proc.returncode == 0, proc.stderr
+    assert "say hello" in proc.stdout and "generate" in proc.stdout  # stt_synth's, by entry point
+    reg = Registry([str(hello)], entry_point_plugins=False, env=False)
+    spec = reg.commands()["dataset hello"]
+    assert spec.source == str(hello) and spec.command == "dataset hello"
+
+
+def test_broken_action_plugins_are_one_warning_each_and_the_rest_load(tmp_path: Path) -> None:
+    hook = "import stt_bench\nfrom stt_bench.hookspecs import CommandSpec\n\n" \
+           "@stt_bench.hookimpl\ndef stt_bench_cli_commands():\n"
+    broken = {
+        "raising": hook + "    raise RuntimeError('no commands today')\n",
+        "wrong_type": hook + "    return ['not a spec']\n",
+        "bad_group": hook + "    return [CommandSpec('x', 'x', print, group='run')]\n",
+        "bad_options": hook + "    return [CommandSpec('opts', 'o', print, "
+                              "arguments=lambda p: p.add_argument('-h'))]\n",
+        "clashing": hook + "    return [CommandSpec('import', 'i', print)]\n",
+    }
+    args: list[str] = []
+    for name, text in broken.items():
+        args += ["--plugin", str(_plugin_file(tmp_path, f"{name}_plugin", text))]
+    hello = _plugin_file(tmp_path, "hello_plugin", HELLO_PLUGIN)
+    proc = run_cli("dataset", *args, "--plugin", str(hello), "hello")
+    assert proc.returncode == 3 and proc.stdout == "hello world\n", proc.stderr
+    lines = proc.stderr.splitlines()
+    for name, expected in [("raising", "RuntimeError: no commands today"),
+                           ("wrong_type", "returned str from stt_bench_cli_commands"),
+                           ("bad_group", "group 'run' is not one of dataset"),
+                           ("bad_options", "failed to add the options of `dataset opts`"),
+                           ("clashing", "adds `dataset import`, which stt-bench already has")]:
+        mine = [ln for ln in lines if f"{name}_plugin" in ln]
+        assert len(mine) == 1 and expected in mine[0], proc.stderr
+    assert len(lines) == len(broken) and "Traceback" not in proc.stderr
+
+
+def test_two_plugins_adding_one_action_is_an_error_naming_both(tmp_path: Path) -> None:
+    one = _plugin_file(tmp_path, "hello_plugin", HELLO_PLUGIN)
+    two = _plugin_file(tmp_path, "hello_again", HELLO_PLUGIN)
+    proc = run_cli("dataset", "--plugin", str(one), "--plugin", str(two), "hello")
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "two command line actions are named 'dataset hello'" in proc.stderr
+    assert "hello_plugin.py" in proc.stderr and "hello_again.py" in proc.stderr
+
+
+def test_help_loads_no_plugin_and_the_core_imports_none() -> None:
+    code = ("import sys; from stt_bench.cli import main\n"
+            "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+            "print(sorted(m for m in sys.modules if m.startswith('stt_') "
+            "and not m.startswith('stt_bench')))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.stdout.strip().splitlines()[-1] == "[]", proc.stdout + proc.stderr
+    # the rule behind it: nothing under stt_bench/ imports a plugin package, even lazily
+    import ast
+    import tomllib
+
+    found = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
+    plugins = {p.rstrip("*") for p in found["packages"]["find"]["include"]} - {"stt_bench"}
+    assert "stt_synth" in plugins
+    offenders = []
+    for path in sorted((REPO / "stt_bench").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            offenders += [f"{path.relative_to(REPO)}: {n}" for n in names
+                          if n.split(".")[0] in plugins]
+    assert offenders == []

@@ -114,6 +114,35 @@ def test_a_hung_or_dying_tracker_is_killed_and_the_run_goes_on(toy_root: Path, t
                                     "concurrent_per_host": jobs}
 
 
+def test_a_leaking_tracker_is_killed_at_the_memory_limit(toy_root: Path, tmp_path: Path) -> None:
+    import re
+
+    # 40 MiB more per frame on toy01: over 500 MiB within its 12 frames from any start-up
+    # size between 60 and 460 MiB (numpy, OpenCV and torch imported: about 260 here)
+    proc = _cli(toy_root, tmp_path, "--trackers", "toy-leak", "--set", "toy-leak.mib=40",
+                "--memory-limit", "500", "--jobs", "2", "--quiet")
+    assert proc.returncode == 1, proc.stderr
+    found = re.search(r"toy-leak failed on toy01: used more than 500 MiB on frame (\d+) "
+                      r"\(--memory-limit\) \(traceback", proc.stderr)
+    assert found and 2 <= int(found[1]) <= 12, proc.stderr
+    folder = tmp_path / "toy" / "toy-leak"
+    assert found[0].split(": ", 1)[1].split(" (traceback")[0] in (
+        folder / "toy01.error.txt").read_text()
+    assert (folder / "toy00.txt").is_file() and (folder / "toy02.txt").is_file()
+    manifest = json.loads((folder / "run.json").read_text())
+    assert manifest["memory_limit_mib"] == 500 and "used more than" in manifest["failed"]["toy01"]
+
+
+def test_the_default_memory_limit_is_written_down(toy_root: Path, tmp_path: Path) -> None:
+    from stt_bench.watchdog import default_memory_limit
+
+    proc = _cli(toy_root, tmp_path, "--trackers", "toy-static", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    manifest = json.loads((tmp_path / "toy" / "toy-static" / "run.json").read_text())
+    assert manifest["memory_limit_mib"] == default_memory_limit() > 0
+    assert manifest["timeouts"] == {"frame_s": 300.0, "sequence_s": None}
+
+
 def test_a_second_run_into_the_same_folder_is_refused(toy_root: Path, tmp_path: Path) -> None:
     from stt_bench.results import RunLock
 

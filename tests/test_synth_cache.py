@@ -302,3 +302,17 @@ def test_the_generator_modules_import_each_other_without_a_circle() -> None:
         visit(mod, ())
     assert "cache" not in graph["stills"] and "stills" not in graph["store"]
 
+
+def test_dataset_generate_is_the_plugins_own_action(cache_dir: Path, tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    from stt_bench.cli import main
+
+    monkeypatch.setattr(cache, "get_preset", lambda name: tiny_preset(name))
+    out = tmp_path / "gen"
+    assert main(["dataset", "generate", "tiny", "--out", str(out), "--quiet"]) == 0
+    assert capsys.readouterr().out == f"wrote tiny in STT layout to {out}\n"
+    assert load_generated(out).names() == ["a", "b"]
+    with pytest.raises(SystemExit):
+        main(["dataset", "generate", "--help"])
+    assert "--out DIR" in capsys.readouterr().out

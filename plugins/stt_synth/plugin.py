@@ -1,12 +1,17 @@
-"""The synthetic datasets' plugin: stt-synth (the default), stt-synth-full and stt-stills."""
+"""The synthetic datasets' plugin: stt-synth (the default), stt-synth-full and stt-stills, and
+the ``stt-bench dataset generate`` action that writes them to a folder."""
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Callable
 from pathlib import Path
 
 import stt_bench
 from stt_bench.datasets.base import Dataset, DatasetSpec
+from stt_bench.hookspecs import CommandSpec
+
+PRESET_NAMES = ("stt-synth", "stt-synth-full", "stt-stills")
 
 
 def _preset_loader(name: str) -> Callable[[Path | None], Dataset]:
@@ -46,3 +51,32 @@ def stt_bench_datasets() -> list[DatasetSpec]:
                         "scikit-image's sample photos (needs the `train` extra)",
             layout="otb", precision_threshold=20.0, needs_root=False),
     ]
+
+
+def _generate_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("name", metavar="NAME", help=", ".join(PRESET_NAMES)
+                        + " (stt-stills needs the `train` extra)")
+    parser.add_argument("--out", required=True, metavar="DIR",
+                        help="folder to write; absent or empty (one already holding this "
+                             "preset is left as it is)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _generate(args: argparse.Namespace) -> int:
+    # the renderer (OpenCV) is imported only when the action runs, never for --help
+    from stt_synth.cache import generate_preset
+
+    path = generate_preset(args.name, Path(args.out), progress=not args.quiet)
+    print(f"wrote {args.name} in STT layout to {path}")
+    return 0
+
+
+@stt_bench.hookimpl
+def stt_bench_cli_commands() -> list[CommandSpec]:
+    return [CommandSpec(
+        name="generate", help="write a synthetic preset in STT layout",
+        description="Write a synthetic preset (the files the cache holds, with their sha256 "
+                    "manifest) in STT layout to --out, for other toolkits or another machine; "
+                    "a valid cached copy is copied, else it is rendered. Then: stt-bench run "
+                    "--dataset NAME --root DIR.",
+        arguments=_generate_arguments, run=_generate)]

@@ -149,6 +149,27 @@ class Hanger(Raiser):
 
 
 @dataclass(frozen=True)
+class LeakParams:
+    mib: int = 20  # MiB kept per update on toy01
+
+
+class Leaker(Raiser):
+    """Allocates and keeps ``mib`` MiB on every update of toy01 (a leak); fine elsewhere."""
+
+    name = "toy-leak"
+    Params = LeakParams
+
+    def init(self, image: np.ndarray, box: np.ndarray) -> None:
+        super().init(image, box)
+        self.kept: list[np.ndarray] = []
+
+    def update(self, image: np.ndarray) -> np.ndarray:
+        if self.bad:  # ones, not zeros: untouched calloc pages would not be resident
+            self.kept.append(np.ones(self.params.mib * 2**20, dtype=np.uint8))
+        return self.box
+
+
+@dataclass(frozen=True)
 class ModelParams:
     model: str | None = None  # a file the tracker needs (as nano's ONNX files)
 
@@ -169,7 +190,7 @@ class NeedsModel(Static):
 @stt_bench.hookimpl
 def stt_bench_trackers() -> list[TrackerSpec]:
     specs = [TrackerSpec.from_class(c) for c in (Static, Sleeper, RandomWalk, RandomWalkTwin,
-                                                 Raiser, Hanger)]
+                                                 Raiser, Hanger, Leaker)]
     model = TrackerSpec.from_class(NeedsModel)
     return [*specs, replace(model, check=NeedsModel.check)]
 
