@@ -212,18 +212,55 @@ def cmd_serve(args: argparse.Namespace) -> int:
                  log=args.log, threads=args.threads)
 
 
-def cmd_dataset_generate(args: argparse.Namespace) -> int:
-    from stt_bench.datasets.synthetic import generate_preset
+def plugin_commands(argv: list[str]) -> list[Any]:
+    """The actions plugins add under ``stt-bench dataset`` (the stt_bench_cli_commands hook),
+    e.g. stt_synth's ``generate``. Collected only when ``argv`` is a ``dataset`` command, so
+    every other command and ``--help`` load no plugin to build their parser."""
+    pre = argparse.ArgumentParser(add_help=False, exit_on_error=False)
+    pre.add_argument("--plugin", action="append", default=[])
+    pre.add_argument("command", nargs="?")
+    try:
+        known, _ = pre.parse_known_args(argv)
+    except argparse.ArgumentError:  # e.g. a bare --plugin: the real parser says what is wrong
+        return []
+    if known.command != "dataset":
+        return []
+    from stt_bench.registry import Registry
 
-    path = generate_preset(args.name, Path(args.out), progress=not args.quiet)
-    print(f"wrote {args.name} in STT layout to {path}")
-    return 0
+    return list(Registry(known.plugin).commands().values())
+
+
+def _add_plugin_commands(ds_sub: Any, commands: list[Any]) -> None:
+    """Each plugin action as a ``stt-bench dataset`` subcommand; one that clashes with a
+    built-in action or whose options fail to build is one warning line, the rest still load."""
+    from stt_bench.registry import PluginWarning
+
+    for spec in commands:
+        if spec.name in ds_sub.choices:
+            warnings.warn(f"stt-bench: plugin {spec.source!r} adds `{spec.command}`, which "
+                          "stt-bench already has; left out", PluginWarning, stacklevel=2)
+            continue
+        options = argparse.ArgumentParser(add_help=False)
+        try:
+            if spec.arguments is not None:
+                spec.arguments(options)
+            argparse.ArgumentParser(parents=[options])  # e.g. its own -h: a clash, caught here
+        except Exception as exc:  # noqa: BLE001 - a broken plugin must not break the CLI
+            warnings.warn(f"stt-bench: plugin {spec.source!r} failed to add the options of "
+                          f"`{spec.command}`: {type(exc).__name__}: {exc}", PluginWarning,
+                          stacklevel=2)
+            continue
+        cmd = ds_sub.add_parser(spec.name, parents=[options], help=spec.help,
+                                description=spec.description or spec.help)
+        cmd.set_defaults(func=spec.run)
 
 
 # --- parser ------------------------------------------------------------------------------
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(commands: list[Any] | None = None) -> argparse.ArgumentParser:
+    """The whole parser; ``commands``: plugin actions for ``stt-bench dataset`` (see
+    :func:`plugin_commands`)."""
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--plugin", action="append", metavar="MODULE_OR_FILE.py",
                         help="load a plugin module or .py file (repeatable); "
@@ -356,20 +393,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     live_cli.add_track_parser(sub, common)
 
-    ds = sub.add_parser("dataset", help="dataset tools")
+    # --plugin here (before ACTION) loads plugins that add actions, e.g. `generate` (stt_synth)
+    ds = sub.add_parser("dataset", parents=[common], help="dataset tools")
     ds_sub = ds.add_subparsers(dest="dataset_command", metavar="ACTION", required=True)
-    gen = ds_sub.add_parser("generate", help="write a synthetic preset in STT layout")
-    gen.add_argument("name", help="stt-synth or stt-synth-full")
-    gen.add_argument("--out", required=True)
-    gen.add_argument("--quiet", action="store_true")
-    gen.set_defaults(func=cmd_dataset_generate)
     live_cli.add_dataset_import_parser(ds_sub)
+    _add_plugin_commands(ds_sub, commands or [])
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     _install_warning_format()
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        commands = plugin_commands(argv)
+    except LookupError as exc:  # RegistryError: a --plugin typo, two plugins adding one action
+        print(f"stt-bench: error: {exc.args[0] if exc.args else exc}", file=sys.stderr)
+        return 2
+    parser = build_parser(commands)
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
