@@ -7,18 +7,26 @@ Writes synthetic result files (got10k layout: ``<tracker>/<seq>.txt`` comma %.3f
 
 1. ``stt_bench.evaluation.evaluate`` on the boxes in memory (curves, attributes, the paired
    bootstrap with 10,000 resamples: everything the table needs);
-2. stt-bench end to end from the files (``evaluate_results``: discovery, reading, checks);
+2. stt-bench end to end from the files (``evaluate_results``: discovery, reading, checks),
+   cold (the evaluation cache off: every file read and scored) and warm (a repeated report:
+   unchanged files are not read again, their evaluation comes from ``stt_bench.result_cache``;
+   the cache lives in a temporary folder here, and the files are 2 s old so none is "racy");
 3. got10k's evaluation of the same files: ``ExperimentOTB.report`` with plotting disabled when
    got10k imports (it needs ``six``), otherwise the same loop built from got10k's own
-   ``rect_iou`` / ``center_error`` and ``np.loadtxt`` (what ``report`` does per sequence).
+   ``rect_iou`` / ``center_error`` and ``np.loadtxt`` (what ``report`` does per sequence);
+4. with ``--cli``, ``stt-bench report`` itself (a fresh process: imports, dataset, table),
+   cold and warm, against the same got10k figure.
 
-Prints the times and the ratio got10k / stt-bench, and checks the got10k-preset AUCs agree.
+Prints the times and the ratios got10k / stt-bench, and checks the got10k-preset AUCs agree
+(cold and warm give the same result, checked too).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
+import sys
 import tempfile
 import time
 import warnings
@@ -105,6 +113,8 @@ def main() -> None:
     ap.add_argument("--trackers", type=int, default=10)
     ap.add_argument("--frames", type=int, default=600)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--cli", action="store_true",
+                    help="also time `stt-bench report` in a fresh process (imports included)")
     args = ap.parse_args()
     ds, boxes = make_data(args.sequences, args.trackers, args.frames)
     n_frames = sum(len(s) for s in ds) * args.trackers
@@ -124,20 +134,57 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp) / "OTB2015"
         write_got10k(root, boxes)
+        os.environ["STT_BENCH_CACHE"] = str(Path(tmp) / "cache")
+        time.sleep(2.1)  # files younger than 2 s are never cached (racy timestamps)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            t_files = best(lambda: evaluate_results(ds, Path(tmp), preset="got10k"))
+            t_cold = best(lambda: evaluate_results(ds, Path(tmp), preset="got10k",
+                                                   cache=False))
+            cold = evaluate_results(ds, Path(tmp), preset="got10k", cache=False)[0]
+            t0 = time.perf_counter()
+            evaluate_results(ds, Path(tmp), preset="got10k")  # fills the cache
+            t_fill = time.perf_counter() - t0
+            t_warm = best(lambda: evaluate_results(ds, Path(tmp), preset="got10k"))
             ours = evaluate_results(ds, Path(tmp), preset="got10k")[0]
-        print(f"stt-bench from the files (discover + read + evaluate):    {t_files:8.3f} s")
+        print(f"stt-bench from the files, cold (no cache):                {t_cold:8.3f} s")
+        print(f"stt-bench from the files, first call (fills the cache):   {t_fill:8.3f} s")
+        print(f"stt-bench from the files, repeated (cache hits):          {t_warm:8.3f} s")
         t0 = time.perf_counter()
         theirs, how = got10k_report(root, ds, list(boxes))
         t_g = time.perf_counter() - t0
         print(f"got10k on the same files ({how}): {t_g:8.3f} s")
+        if args.cli:
+            t_cli = cli_report(Path(tmp), ds, args)
     diff = max(abs(ours.trackers[t].overall.success_auc - theirs[t]) for t in theirs)
-    print(f"ratio got10k / stt-bench: {t_g / t_files:.1f}x from files, "
+    same = all(np.array_equal(ours.trackers[t].success, cold.trackers[t].success)
+               and ours.significance == cold.significance for t in theirs)
+    print(f"ratio got10k / stt-bench: {t_g / t_cold:.1f}x cold, {t_g / t_warm:.1f}x repeated, "
           f"{t_g / t_mem:.1f}x vs in-memory evaluate")
-    print(f"max |AUC(stt-bench got10k preset) - AUC(got10k)| = {diff:.2e}")
+    if args.cli:
+        print(f"ratio got10k / stt-bench report (CLI, repeated): {t_g / t_cli:.1f}x")
+    print(f"max |AUC(stt-bench got10k preset) - AUC(got10k)| = {diff:.2e}; "
+          f"cached result identical to cold: {same}")
 
+
+def cli_report(tmp: Path, ds: Dataset, args: argparse.Namespace) -> float:
+    """``stt-bench report`` on the same files as a user runs it: the dataset as an OTB folder
+    (ground truth files written here), ``--format csv`` to stdout, cold then repeated."""
+    data = tmp / "data"
+    for s in ds:
+        (data / s.name).mkdir(parents=True)
+        np.savetxt(data / s.name / "groundtruth_rect.txt", s.ground_truth, fmt="%d",
+                   delimiter=",")
+    cmd = [sys.executable, "-m", "stt_bench", "report", "--dataset", "otb", "--root",
+           str(data), "--results", str(tmp), "--preset", "got10k", "--format", "csv",
+           "--no-plots"]
+    times = []
+    for i in range(1 + args.repeat):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True)
+        times.append(time.perf_counter() - t0)
+        print(f"stt-bench report (CLI, {'cold' if i == 0 else 'repeated'}):"
+              f"{'':26s}{times[-1]:8.3f} s")
+    return min(times[1:])
 
 if __name__ == "__main__":
     main()

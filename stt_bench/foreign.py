@@ -17,7 +17,9 @@ names OTB-2013 sequences in lower case: ``basketball_KCF.mat``).
 from __future__ import annotations
 
 import math
+import os
 import warnings
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,8 +29,10 @@ from stt_bench.datasets.base import Dataset
 from stt_bench.results import ResultFileError, fps_summary, read_boxes, read_times
 
 __all__ = [
+    "LazyBoxes",
     "TrackerResults",
     "find_results",
+    "load_results",
     "read_mat_result",
 ]
 
@@ -81,10 +85,39 @@ class TrackerResults:
     layout: str  # "stt-bench", "got10k", "pysot", "pytracking", "otb-mat"
     directory: Path
     files: dict[str, Path] = field(default_factory=dict)  # canonical sequence -> result file
-    boxes: dict[str, np.ndarray] = field(default_factory=dict)
+    #: canonical sequence -> boxes; filled by :func:`load_results` (or lazily, file by file,
+    #: when the evaluation came from the cache)
+    boxes: Mapping[str, np.ndarray] = field(default_factory=dict)
     fps: dict[str, float] = field(default_factory=dict)
     failed: dict[str, Path] = field(default_factory=dict)  # sequence -> its .error.txt
     notes: list[str] = field(default_factory=list)  # warnings naming files
+    times: dict[str, Path] = field(default_factory=dict)  # sequence -> its _time.txt
+
+    def paths(self) -> list[Path]:
+        """Every file the evaluation of this tracker reads (what a cache key must cover)."""
+        return [*self.files.values(), *self.times.values(), *self.failed.values()]
+
+
+class LazyBoxes(Mapping[str, np.ndarray]):
+    """A tracker's boxes read on first use, one file at a time (a report whose evaluation
+    came from the cache reads only the sequences its qualitative figure shows)."""
+
+    def __init__(self, tr: TrackerResults, dataset: Dataset) -> None:
+        self._tr, self._dataset = tr, dataset
+        self._loaded: dict[str, np.ndarray] = {}
+
+    def __getitem__(self, seq: str) -> np.ndarray:
+        if seq not in self._loaded:
+            if seq not in self._tr.files:
+                raise KeyError(seq)
+            self._loaded[seq] = _load_one(self._tr, seq, self._dataset)
+        return self._loaded[seq]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._tr.files)
+
+    def __len__(self) -> int:
+        return len(self._tr.files)
 
 
 def _loose(name: str) -> str:
@@ -115,9 +148,8 @@ class _Names:
                 or self.loose.get(_loose(name)))
 
 
-def _stem(path: Path) -> str | None:
+def _stem(name: str) -> str | None:
     """The sequence part of a result file name, or None for files that hold no boxes."""
-    name = path.name
     if not name.endswith(".txt") or name.endswith("_time.txt") or name.endswith(".error.txt"):
         return None
     return name[: -len(".txt")]
@@ -132,11 +164,12 @@ def _candidate_dirs(root: Path) -> list[Path]:
         nxt: list[Path] = []
         for d in level:
             try:
-                nxt.extend(sorted(p for p in d.iterdir()
-                                  if p.is_dir() and not p.name.startswith(".")
-                                  and p.name != "times"))
+                with os.scandir(d) as it:  # d_type: no stat per entry
+                    subdirs = sorted(e.name for e in it if e.is_dir()
+                                     and not e.name.startswith(".") and e.name != "times")
             except OSError:
                 continue
+            nxt.extend(d / name for name in subdirs)
         level = nxt
     return out
 
@@ -195,47 +228,56 @@ def read_mat_result(path: Path) -> tuple[np.ndarray, float, int | None]:
     return boxes, fps, start
 
 
-def _tracker_from_dir(directory: Path, name: str, layout: str, names: _Names,
-                      dataset: Dataset) -> TrackerResults | None:
-    tr = TrackerResults(name=name, layout=layout, directory=directory)
+def _listing(directory: Path) -> list[str]:
+    """File names in ``directory``, sorted (empty when it cannot be read)."""
     try:
-        entries = sorted(directory.iterdir())
+        with os.scandir(directory) as it:
+            return sorted(e.name for e in it if e.is_file())
     except OSError:
-        return None
-    for path in entries:
-        if path.name.endswith(".error.txt"):
-            seq = names(path.name[: -len(".error.txt")])
+        return []
+
+
+def _tracker_from_dir(directory: Path, name: str, layout: str, names: _Names,
+                      dataset: Dataset, listing: list[str] | None = None
+                      ) -> TrackerResults | None:
+    tr = TrackerResults(name=name, layout=layout, directory=directory)
+    listing = _listing(directory) if listing is None else listing
+    for fname in listing:
+        if fname.endswith(".error.txt"):
+            seq = names(fname[: -len(".error.txt")])
             if seq is not None:
-                tr.failed[seq] = path
+                tr.failed[seq] = directory / fname
             continue
-        stem = _stem(path)
+        stem = _stem(fname)
         if stem is None:
             continue
         seq = names(stem)
         if seq is None or seq in tr.files:
             continue
-        tr.files[seq] = path
+        tr.files[seq] = directory / fname
     for seq in list(tr.failed):
         if seq in tr.files:  # a later successful run wins
             del tr.failed[seq]
     if not tr.files and not tr.failed:
         return None
+    here = set(listing)
     times_dir = directory / "times"
+    in_times = set(_listing(times_dir))
     if layout == "auto":
         if times_dir.is_dir():
             tr.layout = "got10k"
-        elif any((directory / f"{p.name[:-4]}_time.txt").is_file() for p in tr.files.values()):
+        elif any(f"{p.name[:-4]}_time.txt" in here for p in tr.files.values()):
             sample = next(iter(tr.files.values()))
             first = sample.read_text(encoding="utf-8", errors="replace").split("\n", 1)[0]
             tr.layout = "pytracking" if "\t" in first else "stt-bench"
         else:
             tr.layout = "pysot"
     for seq, path in tr.files.items():
-        stem = path.name[: -len(".txt")]
-        for tpath in (directory / f"{stem}_time.txt", times_dir / f"{stem}_time.txt"):
-            if tpath.is_file():
-                tr.fps[seq] = _tracking_fps(_fast_times(tpath))
-                break
+        tname = f"{path.name[: -len('.txt')]}_time.txt"
+        if tname in here:
+            tr.times[seq] = directory / tname
+        elif tname in in_times:
+            tr.times[seq] = times_dir / tname
     return tr
 
 
@@ -246,9 +288,10 @@ def _tracking_fps(times: np.ndarray) -> float:
     return updates.size / total if total > 0 else fps_summary(times)["fps"]
 
 
-def _trackers_from_mat_dir(directory: Path, names: _Names) -> dict[str, TrackerResults]:
+def _trackers_from_mat_dir(directory: Path, names: _Names, listing: list[str]
+                           ) -> dict[str, TrackerResults]:
     out: dict[str, TrackerResults] = {}
-    for path in sorted(directory.glob("*.mat")):
+    for path in (directory / f for f in listing if f.endswith(".mat")):
         stem = path.stem
         seq = names(stem)
         if seq is not None:
@@ -292,13 +335,14 @@ def find_results(dataset: Dataset, results_dir: Path, trackers: list[str] | None
     for d in _candidate_dirs(root):
         if d.parent == ours or d == ours:
             continue
-        for tname, tr in _trackers_from_mat_dir(d, names).items():
+        listing = _listing(d)
+        for tname, tr in _trackers_from_mat_dir(d, names, listing).items():
             found.setdefault(tname, tr)
         if d == root:
             continue
-        if (d / "run.json").is_file():
+        if "run.json" in listing:
             continue  # stt-bench results of another dataset (same sequence names, other GT)
-        tr = _tracker_from_dir(d, d.name, "auto", names, dataset)
+        tr = _tracker_from_dir(d, d.name, "auto", names, dataset, listing)
         if tr is None:
             continue
         parts = d.relative_to(root).parts
@@ -316,7 +360,7 @@ def find_results(dataset: Dataset, results_dir: Path, trackers: list[str] | None
     if load:
         for name, tr in list(found.items()):
             try:
-                _load(tr, dataset)
+                load_results(tr, dataset)
             except ResultFileError as exc:
                 if trackers:
                     raise
@@ -326,25 +370,32 @@ def find_results(dataset: Dataset, results_dir: Path, trackers: list[str] | None
     return found
 
 
-def _load(tr: TrackerResults, dataset: Dataset) -> None:
-    for seq, path in tr.files.items():
-        sequence = dataset[seq]
-        first = 1  # the image number of a foreign result's row 1, when the file says so
-        if path.suffix == ".mat":
-            boxes, fps, start = read_mat_result(path)
-            if math.isfinite(fps) and fps > 0:
-                tr.fps[seq] = fps
-            first = start if start is not None else 1
-        else:
-            boxes = _fast_boxes(path)
-        extra = len(boxes) - len(sequence)
-        if tr.layout != "stt-bench" and extra > 0 and extra == sequence.start_frame - first:
-            # A foreign run that began before the evaluated range (MDNet's Tiger1 from image
-            # 1, OPE from 6): keep the rows of the evaluated frames. Only when the count fits
-            # exactly; the toolkits' startFrame fields are otherwise unreliable (BlurCar1's
-            # published results say 1 and hold the 742 rows of frames 247-988).
-            boxes = boxes[extra:]
-            tr.notes.append(f"{path}: {len(boxes) + extra} rows start at image {first}; the "
-                            f"sequence is evaluated from image {sequence.start_frame}, so its "
-                            f"first {extra} row(s) were dropped")
-        tr.boxes[seq] = boxes
+def load_results(tr: TrackerResults, dataset: Dataset) -> None:
+    """Read every box and time file of ``tr`` (ResultFileError naming the file and line)."""
+    tr.boxes = {seq: _load_one(tr, seq, dataset) for seq in tr.files}
+    for seq, tpath in tr.times.items():
+        tr.fps[seq] = _tracking_fps(_fast_times(tpath))
+
+
+def _load_one(tr: TrackerResults, seq: str, dataset: Dataset) -> np.ndarray:
+    path = tr.files[seq]
+    sequence = dataset[seq]
+    first = 1  # the image number of a foreign result's row 1, when the file says so
+    if path.suffix == ".mat":
+        boxes, fps, start = read_mat_result(path)
+        if math.isfinite(fps) and fps > 0:
+            tr.fps[seq] = fps
+        first = start if start is not None else 1
+    else:
+        boxes = _fast_boxes(path)
+    extra = len(boxes) - len(sequence)
+    if tr.layout != "stt-bench" and extra > 0 and extra == sequence.start_frame - first:
+        # A foreign run that began before the evaluated range (MDNet's Tiger1 from image
+        # 1, OPE from 6): keep the rows of the evaluated frames. Only when the count fits
+        # exactly; the toolkits' startFrame fields are otherwise unreliable (BlurCar1's
+        # published results say 1 and hold the 742 rows of frames 247-988).
+        boxes = boxes[extra:]
+        tr.notes.append(f"{path}: {len(boxes) + extra} rows start at image {first}; the "
+                        f"sequence is evaluated from image {sequence.start_frame}, so its "
+                        f"first {extra} row(s) were dropped")
+    return boxes

@@ -243,9 +243,12 @@ def evaluate(dataset: Dataset, boxes: Mapping[str, Mapping[str, np.ndarray]],
 
 def assemble(index: DatasetIndex, trackers: dict[str, TrackerEvaluation],
              notes: list[str] | None = None, *, resamples: int = DEFAULT_RESAMPLES,
-             seed: int = DEFAULT_SEED, experiment: str = "OPE") -> EvaluationResult:
+             seed: int = DEFAULT_SEED, experiment: str = "OPE",
+             significance_columns: dict[str, Significance | None] | None = None
+             ) -> EvaluationResult:
     """The result of trackers evaluated one by one (:func:`evaluate_tracker`), with the
-    significance columns, which compare each tracker against the best."""
+    significance columns, which compare each tracker against the best (computed here unless
+    ``significance_columns`` brings them, e.g. from a cache)."""
     p = index.preset
     result = EvaluationResult(
         dataset=index.dataset.name, preset=p.name, preset_description=p.description,
@@ -257,7 +260,8 @@ def assemble(index: DatasetIndex, trackers: dict[str, TrackerEvaluation],
         subset_sizes={k: len(r) for k, r in index.subset_rows.items()},
         warnings=list(notes or []), resamples=resamples, seed=seed, experiment=experiment,
     )
-    result.significance = significance(result, resamples, seed)
+    result.significance = (significance(result, resamples, seed)
+                           if significance_columns is None else dict(significance_columns))
     return result
 
 

@@ -12,9 +12,20 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from stt_bench.datasets.base import Dataset
-from stt_bench.evaluation import EvaluationResult, PaddingWarning, evaluate, padding_rule
+from stt_bench.evaluation import (
+    DEFAULT_RESAMPLES,
+    DEFAULT_SEED,
+    DatasetIndex,
+    EvaluationResult,
+    PaddingWarning,
+    TrackerEvaluation,
+    assemble,
+    evaluate,
+    evaluate_tracker,
+    padding_rule,
+)
 from stt_bench.experiments import OPE, Experiment, Realtime, VotSupervised, make_experiment
-from stt_bench.foreign import TrackerResults, find_results
+from stt_bench.foreign import LazyBoxes, TrackerResults, find_results, load_results
 from stt_bench.results import ResultFileError, ResultStore, atomic_write_text
 
 __all__ = ["evaluate_experiment", "evaluate_results", "experiments_found", "run_report"]
@@ -22,44 +33,77 @@ __all__ = ["evaluate_experiment", "evaluate_results", "experiments_found", "run_
 FORMATS = ("md", "csv", "latex", "json")
 
 
-def _check_lengths(dataset: Dataset, found: dict[str, TrackerResults], preset: str = "otb"
-                   ) -> list[str]:
+def _check_lengths(dataset: Dataset, tr: TrackerResults, preset: str = "otb") -> list[str]:
     """Errors for longer result files, warnings (naming the file and the preset's padding
     rule) for shorter ones."""
-    notes: list[str] = []
-    for tr in found.values():
-        notes.extend(tr.notes)
-        for seq, boxes in tr.boxes.items():
-            n_gt = len(dataset[seq])
-            path = tr.files[seq]
-            if len(boxes) > n_gt:
-                raise ResultFileError(
-                    f"{path}: {len(boxes)} boxes but sequence {seq!r} has {n_gt} ground-truth "
-                    f"rows (frames {dataset[seq].start_frame}-"
-                    f"{dataset[seq].start_frame + n_gt - 1}); a result may not be longer")
-            if len(boxes) < n_gt:
-                notes.append(f"{path}: {len(boxes)} boxes for {n_gt} ground-truth rows; "
-                             + padding_rule(preset, n_gt - len(boxes)))
+    notes: list[str] = list(tr.notes)
+    for seq, boxes in tr.boxes.items():
+        n_gt = len(dataset[seq])
+        path = tr.files[seq]
+        if len(boxes) > n_gt:
+            raise ResultFileError(
+                f"{path}: {len(boxes)} boxes but sequence {seq!r} has {n_gt} ground-truth "
+                f"rows (frames {dataset[seq].start_frame}-"
+                f"{dataset[seq].start_frame + n_gt - 1}); a result may not be longer")
+        if len(boxes) < n_gt:
+            notes.append(f"{path}: {len(boxes)} boxes for {n_gt} ground-truth rows; "
+                         + padding_rule(preset, n_gt - len(boxes)))
     return notes
 
 
 def evaluate_results(dataset: Dataset, results_dir: Path, *, trackers: list[str] | None = None,
-                     precision_threshold: float | None = None, preset: str = "otb"
+                     precision_threshold: float | None = None, preset: str = "otb",
+                     cache: bool = True
                      ) -> tuple[EvaluationResult, dict[str, TrackerResults], list[str]]:
-    """Find, check and evaluate the stored results; returns (result, found, notes)."""
+    """Find, check and evaluate the stored results; returns (result, found, notes).
+
+    With ``cache`` (and unless ``STT_BENCH_EVAL_CACHE=off``), a tracker whose files are
+    unchanged since an earlier call is not read again: its evaluation comes from
+    :mod:`stt_bench.result_cache` and its boxes are read lazily, when a figure needs them.
+    """
+    from stt_bench.result_cache import EvaluationCache, cache_enabled
+
+    found = find_results(dataset, Path(results_dir), trackers, load=False)
+    index = DatasetIndex.build(dataset, preset, precision_threshold)
+    store = EvaluationCache(index) if cache and cache_enabled() else None
     skipped: list[str] = []
-    found = find_results(dataset, Path(results_dir), trackers, skipped=skipped)
-    notes = skipped + _check_lengths(dataset, found, preset)
-    with warnings.catch_warnings():
-        # padding is reported above, naming the file
-        warnings.simplefilter("ignore", PaddingWarning)
-        result = evaluate(
-            dataset, {t: tr.boxes for t, tr in found.items()}, preset=preset,
-            precision_threshold=precision_threshold,
-            fps={t: tr.fps for t, tr in found.items()},
-            failed={t: list(tr.failed) for t, tr in found.items()},
-        )
-    result.warnings = notes + _timing_notes(found) + result.warnings
+    per_tracker: dict[str, list[str]] = {}
+    evaluated: dict[str, TrackerEvaluation] = {}
+    eval_notes: list[str] = []
+    keys: dict[str, str | None] = {}
+    for name, tr in list(found.items()):
+        key = keys[name] = store.key(tr) if store is not None else None
+        hit = store.get(key) if store is not None else None
+        if hit is not None:
+            evaluated[name], per_tracker[name], tr.fps = hit
+            tr.boxes = LazyBoxes(tr, dataset)
+            continue
+        try:
+            load_results(tr, dataset)
+        except ResultFileError as exc:
+            if trackers:
+                raise
+            del found[name]  # unreadable (e.g. an affine-type OTB .mat): the rest go on
+            del keys[name]
+            skipped.append(f"tracker {name!r} left out: {exc}")
+            continue
+        per_tracker[name] = _check_lengths(dataset, tr, preset)
+        with warnings.catch_warnings():
+            # padding is reported by _check_lengths, naming the file
+            warnings.simplefilter("ignore", PaddingWarning)
+            evaluated[name] = evaluate_tracker(index, name, tr.boxes, fps=tr.fps,
+                                               failed=list(tr.failed), notes=eval_notes)
+        if store is not None:
+            store.put(key, evaluated[name], per_tracker[name], tr.fps)
+    notes = skipped + [n for ns in per_tracker.values() for n in ns]
+    # the bootstrap columns are the costliest part of a cached report: cached as well
+    sig_key = store.significance_key(keys, DEFAULT_RESAMPLES, DEFAULT_SEED) \
+        if store is not None else None
+    columns = store.get_object(sig_key) if store is not None else None
+    result = assemble(index, evaluated, notes + _timing_notes(found) + eval_notes,
+                      significance_columns=columns)
+    if store is not None and columns is None:
+        store.put_object(sig_key, result.significance)
     return result, found, notes
 
 
