@@ -105,10 +105,13 @@ def make_experiment(experiment: str | Experiment, fps: float | None = None) -> E
 def make_executor(executor: str | Executor = "local", *, jobs: int = 1,
                   threads: int | None = None, scheduler: str | None = None,
                   timing: str = "parallel", plugins: Sequence[str] = (),
-                  registry: Registry | None = None) -> Executor | None:
+                  registry: Registry | None = None, timeout_frame: float | None = None,
+                  timeout_seq: float | None = None,
+                  memory_limit: float | str | None = None) -> Executor | None:
     """``local`` (this process, or ``jobs`` worker processes) or ``dask`` (a running
-    cluster at ``scheduler``, else a LocalCluster sized to this machine); an Executor
-    instance is returned as is. None means the runner's default for ``jobs``."""
+    cluster at ``scheduler``, else a LocalCluster sized to this machine, each worker running
+    its jobs under the watchdog's limits); an Executor instance is returned as is. None means
+    the runner's default for ``jobs``."""
     from stt_bench.runner import Executor as _Executor
 
     if isinstance(executor, _Executor):
@@ -124,7 +127,8 @@ def make_executor(executor: str | Executor = "local", *, jobs: int = 1,
         from stt_bench.dask_executor import DaskExecutor
 
         return DaskExecutor(scheduler=scheduler, plugins=list(plugins), threads=threads,
-                            timing=timing)
+                            timing=timing, timeout_frame=timeout_frame,
+                            timeout_seq=timeout_seq, memory_limit=memory_limit)
     raise UsageError(f"unknown executor {executor!r}; choose local or dask")
 
 
@@ -169,7 +173,9 @@ def run(trackers: Sequence[str] | str, dataset: str | Dataset = DEFAULT_DATASET,
         raise UsageError(f"dataset {ds.name!r} selection is empty")
     exp = make_experiment(experiment, fps)
     ex = make_executor(executor, jobs=jobs, threads=threads, scheduler=scheduler,
-                       timing=timing, plugins=plugins, registry=registry)
+                       timing=timing, plugins=plugins, registry=registry,
+                       timeout_frame=timeout_frame, timeout_seq=timeout_seq,
+                       memory_limit=memory_limit)
     try:
         return run_benchmark(registry, ds, names, Path(results), overrides=overrides,
                              jobs=jobs, threads=threads, force=force, seed=seed,

@@ -9,6 +9,11 @@ Workers must have stt-bench and the trackers' packages installed and the dataset
 the same path as here (they read the frames themselves). ``--plugin FILE.py`` files travel
 with each job (their source, not their folder); module plugins and entry points must be
 installed on the workers. See docs/distributed.md.
+
+With ``timeout_frame`` / ``timeout_seq`` / ``memory_limit`` (as ``stt-bench run`` passes
+them) each worker process runs its jobs in a watched child process of its own
+(:class:`stt_bench.watchdog.WatchedChild`): a hung or leaking tracker's child is killed and
+its job comes back as a failed run naming the frame, and the Dask worker itself never hangs.
 """
 
 from __future__ import annotations
@@ -115,6 +120,8 @@ class _Setup:
     threads: int | None
     threads_by_host: dict[str, int] = field(default_factory=dict)
     serial: bool = False
+    #: (timeout_frame, timeout_seq, memory_limit MiB or "auto"); None: jobs run in the worker
+    watch: tuple[float | None, float | None, float | str | None] | None = None
 
     @property
     def key(self) -> str:
@@ -154,6 +161,7 @@ class _WorkerState:
     registry: Registry
     problems: dict[str, str]  # plugin ref -> why it failed on this worker
     host: str
+    refs: list[str] = field(default_factory=list)  # the plugins as this worker imports them
 
 
 _STATES: dict[str, _WorkerState] = {}
@@ -163,6 +171,8 @@ _STATE_LOCK = threading.Lock()
 # change each other's boxes.
 _JOB_LOCK = threading.Lock()
 _threads_now: list[int] = []
+# This worker process's watched child (reused across its jobs) and what it was made for.
+_CHILD: dict[str, Any] = {}
 
 
 def _materialise(plugin: _Plugin) -> str:
@@ -196,7 +206,7 @@ def _worker_state(setup: _Setup) -> _WorkerState:
             local = {p.ref: _materialise(p) for p in setup.plugins if p.ref not in absent}
             registry = _quiet_registry(list(local.values()))
             state = _WorkerState(registry, {**absent, **_plugin_problems(registry, local)},
-                                 host)
+                                 host, list(local.values()))
             _STATES[setup.key] = state
     return state
 
@@ -324,6 +334,33 @@ def _host_timing_lock(serial: bool) -> Iterator[None]:
         os.close(fd)  # closing drops the lock
 
 
+def _watched(setup: _Setup, state: _WorkerState, threads: int, address: str) -> Any:
+    """This worker process's watched child for ``setup`` (started, or reused while alive)."""
+    from stt_bench.runner import RunError
+    from stt_bench.watchdog import Limits, WatchedChild, default_memory_limit
+
+    assert setup.watch is not None
+    frame, seq, memory = setup.watch
+    limits = Limits(frame, seq, default_memory_limit() if memory == "auto" else memory)
+    key = (setup.key, threads, limits)
+    child = _CHILD.get("child")
+    if child is not None and (_CHILD.get("key") != key or not child.alive
+                              or child.proc.poll() is not None):
+        child.stop()
+        child = None
+    if child is None:
+        # env_plugins=False: STT_BENCH_PLUGINS are the client's, already in the refs
+        child = WatchedChild(state.refs, threads, limits, env_plugins=False)
+        _CHILD.update(child=child, key=key)
+        try:
+            child.wait_ready()
+        except RunError as exc:
+            _CHILD.clear()
+            raise DaskExecutorError(f"dask worker {address} (host {state.host}): "
+                                    f"{exc}") from None
+    return child
+
+
 def _dask_job(setup: _Setup, job: JobSpec) -> JobOutcome:
     """The task: compute one job on this worker and send its outcome (files included) back."""
     state = _worker_state(setup)
@@ -331,9 +368,16 @@ def _dask_job(setup: _Setup, job: JobSpec) -> JobOutcome:
     _check_worker(state, setup, [job.tracker], _first_frames([job]), address)
     nthreads = _worker_nthreads()
     with _JOB_LOCK, _host_timing_lock(setup.serial):
-        _configure(_job_threads(setup, state.host, nthreads))
-        started = time.time()
-        outcome = compute_job(state.registry, job)
+        threads = _job_threads(setup, state.host, nthreads)
+        if setup.watch is None:
+            _configure(threads)
+            started = time.time()
+            outcome = compute_job(state.registry, job)
+        else:  # in the watched child: a hung or leaking tracker takes only the child down
+            child = _watched(setup, state, threads, address)
+            started = time.time()
+            outcome = child.run_job(job)
+            outcome.worker["memory_limit_mib"] = child.limits.memory_mib
         ended = time.time()
     outcome.worker.update({"executor": "dask", "address": address,
                            "nthreads": nthreads, "started": round(started, 6),
@@ -387,7 +431,10 @@ class DaskExecutor(Executor):
     Each worker process runs one job at a time with ``threads`` threads (default: its
     host's cores / worker processes there) and its own registry of the same plugins.
     ``workers`` sizes the LocalCluster (default cores / threads; unused with a scheduler).
-    ``timing="serial"`` times one job per host at a time. Use as a context manager, or call
+    ``timing="serial"`` times one job per host at a time. With ``timeout_frame`` (s),
+    ``timeout_seq`` (s) or ``memory_limit`` (MiB per job, or ``"auto"``: 80% of each worker
+    host's memory) every worker runs its jobs in a watched child process, killed when its
+    tracker hangs or leaks (see :mod:`stt_bench.watchdog`). Use as a context manager, or call
     :meth:`close` (it shuts down a LocalCluster it started).
 
     Raises (all :class:`DaskExecutorError`, one line each): :class:`DaskNotInstalled`,
@@ -399,11 +446,15 @@ class DaskExecutor(Executor):
 
     def __init__(self, scheduler: str | None = None, plugins: Iterable[str] = (),
                  threads: int | None = None, timing: str = "parallel",
-                 workers: int | None = None) -> None:
+                 workers: int | None = None, timeout_frame: float | None = None,
+                 timeout_seq: float | None = None,
+                 memory_limit: float | str | None = None) -> None:
         if timing not in TIMINGS:
             raise ValueError(f"timing must be one of {', '.join(TIMINGS)}, not {timing!r}")
         distributed = _distributed()
         self.timing = timing
+        self.timeout_frame, self.timeout_seq = timeout_frame or None, timeout_seq or None
+        self.memory_limit = memory_limit or None  # "auto": resolved on each worker
         self.plugins = _plugins(plugins)
         self.threads = int(threads) if threads else None
         self.scheduler = scheduler
@@ -471,7 +522,10 @@ class DaskExecutor(Executor):
             self._failed_here = frozenset(
                 _plugin_problems(here, {p.ref: p.ref for p in self.plugins}))
         failed = self._failed_here
-        base = _Setup(self.plugins, failed, self.threads, serial=self.timing == "serial")
+        watch = ((self.timeout_frame, self.timeout_seq, self.memory_limit)
+                 if self.timeout_frame or self.timeout_seq or self.memory_limit else None)
+        base = _Setup(self.plugins, failed, self.threads, serial=self.timing == "serial",
+                      watch=watch)
         trackers = sorted({j.tracker for j in jobs})
         try:
             infos = self.client.run(_probe, base, trackers, _first_frames(jobs))
@@ -506,7 +560,8 @@ class DaskExecutor(Executor):
             self.workers = len(infos)
             if self.timing != "serial":
                 self.concurrent_per_host = max(len(v) for v in per_host.values())
-        return _Setup(self.plugins, failed, self.threads, threads_by_host, base.serial)
+        return _Setup(self.plugins, failed, self.threads, threads_by_host, base.serial,
+                      watch)
 
     def run(self, jobs: list[JobSpec], bar: Any = None) -> Iterator[tuple[JobSpec, JobOutcome]]:
         if not jobs:

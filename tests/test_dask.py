@@ -347,3 +347,31 @@ def test_serial_timing_never_overlaps_on_a_host(toy_registry: Registry, toy_root
     assert all(o.worker["concurrent_per_host"] == 1 for o in summary.outcomes)
     m = json.loads((tmp_path / "toy" / "toy-sleep" / "run.json").read_text())
     assert m["executor"]["concurrent_per_host"] == 1
+
+
+def test_a_hung_tracker_is_killed_on_its_worker_and_the_run_goes_on(
+        toy_registry: Registry, toy_root: Path, tmp_path: Path, cluster: object) -> None:
+    with distributed.Client(cluster, set_as_default=False) as spy:
+        workers = set(spy.run(os.getpid).values())
+    with DaskExecutor(cluster.scheduler_address, plugins=PLUGINS, timeout_frame=3,
+                      memory_limit="auto") as ex, \
+            pytest.warns(RuntimeWarning, match=r"toy-hang failed on toy01: hung on frame 5: "
+                                               r"no answer for 3 s \(--timeout-frame\)"):
+        summary = _run(toy_registry, toy_root, tmp_path, ["toy-hang", "toy-static"],
+                       executor=ex)
+    assert [(o.tracker, o.sequence) for o in summary.failed] == [("toy-hang", "toy01")]
+    assert len(summary.outcomes) == 6
+    folder = tmp_path / "toy" / "toy-hang"
+    assert "hung on frame 5" in (folder / "toy01.error.txt").read_text()
+    assert (folder / "toy00.txt").is_file() and (folder / "toy02.txt").is_file()
+    # the jobs ran in the workers' children; the workers themselves lived on
+    assert all(o.worker["pid"] not in workers for o in summary.outcomes)
+    with distributed.Client(cluster, set_as_default=False) as spy:
+        assert set(spy.run(os.getpid).values()) == workers
+    m = json.loads((folder / "run.json").read_text())
+    assert m["timeouts"] == {"frame_s": 3.0, "sequence_s": None}
+    # "auto" is each worker's own share of its host's memory
+    from stt_bench.watchdog import default_memory_limit
+
+    assert m["memory_limit_mib"] == "auto"
+    assert {o.worker["memory_limit_mib"] for o in summary.outcomes} == {default_memory_limit()}
