@@ -39,30 +39,35 @@ __all__ = [
 MAX_DEPTH = 3  # R/<dataset>/<tracker>/<param> is as deep as any toolkit nests
 
 
-_TO_SPACE = str.maketrans(",\t;", "   ")
-
-
 def _parse_numbers(text: str) -> np.ndarray:
-    """All numbers of a comma/tab/space separated text in one C call; ValueError if any
-    token is not a number (numpy warns and stops early there: turned into an error)."""
+    """All blank-separated numbers of a text in one C call (what :func:`read_times` accepts);
+    ValueError if any token is not a number (numpy warns and stops early there)."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         try:
-            return np.fromstring(text.translate(_TO_SPACE), sep=" ")
+            return np.fromstring(text, sep=" ")
         except (DeprecationWarning, ValueError) as exc:
             raise ValueError(str(exc)) from None
 
 
 def _fast_boxes(path: Path) -> np.ndarray:
-    """N x 4 boxes from a text result file, parsed by numpy (as fast as got10k's loadtxt);
-    an irregular file goes through :func:`read_boxes` for its file-and-line error."""
+    """N x 4 boxes from a text result file, parsed by numpy's C ``loadtxt`` (which checks
+    that every row has 4 columns); an irregular file goes through :func:`read_boxes` for its
+    file-and-line error, so both give the same boxes or the same verdict."""
     try:
-        text = path.read_text(encoding="utf-8").strip()
-        lines = text.count("\n") + 1 if text else 0
-        values = _parse_numbers(text) if lines else np.empty(0)
-        if values.size == 4 * lines and "\n\n" not in text and not np.isinf(values).any():
-            return values.reshape(-1, 4)
-    except (OSError, ValueError, UnicodeDecodeError):
+        lines = path.read_text(encoding="utf-8").strip().splitlines()
+        if not lines:
+            return np.empty((0, 4))
+        first = lines[0]
+        delimiter = "," if "," in first else None  # None: any blanks, as read_boxes
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            values = np.loadtxt(lines, delimiter=delimiter, comments=None, ndmin=2,
+                                dtype=np.float64)
+        # loadtxt skips blank lines, read_boxes refuses them: same row count or the slow path
+        if values.shape == (len(lines), 4) and not np.isinf(values).any():
+            return values
+    except (OSError, ValueError, UnicodeDecodeError, Warning):
         pass
     return read_boxes(path)
 

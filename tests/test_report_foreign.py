@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from stt_bench.datasets.base import Dataset, Sequence
 from stt_bench.foreign import find_results, read_mat_result
@@ -131,3 +133,43 @@ def test_our_results_for_another_dataset_are_not_taken(tmp_path: Path) -> None:
     _txt(other / "Basketball.txt", ds["Basketball"].ground_truth[:5])
     (other / "run.json").write_text("{}")
     assert sorted(find_results(ds, tmp_path)) == ["KCF"]
+
+
+# ------------------------------------------------------------- fast reader == exact reader
+
+def _verdict(read, path: Path) -> object:  # noqa: ANN001
+    try:
+        return ("boxes", read(path).tolist().__repr__())
+    except ResultFileError as exc:
+        return ("error", str(exc))
+
+
+def test_the_fast_box_reader_refuses_rows_that_only_add_up_to_four_columns(
+        tmp_path: Path) -> None:
+    """3 numbers on one line and 5 on the next are 8 numbers, i.e. "2 rows" to a reader that
+    only counts; it must be the exact reader's error for line 1."""
+    from stt_bench.foreign import _fast_boxes
+
+    path = tmp_path / "Seq.txt"
+    path.write_text("1,2,3\n4,5,6,7,8\n")
+    with pytest.raises(ResultFileError, match=r"Seq\.txt, line 1: expected 4 numbers"):
+        _fast_boxes(path)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.lists(st.one_of(
+    st.lists(st.sampled_from(["1", "-2.5", "3e2", "nan", "0", "1e400", "7.25", "x", "",
+                              "1_0", "inf"]), min_size=0, max_size=6),
+), min_size=0, max_size=6), st.sampled_from([",", " ", "\t", ", ", ";", "  "]),
+       st.sampled_from(["\n", "\r\n", "\n\n", "\x0c"]))
+def test_the_fast_and_the_exact_readers_agree(tmp_path: Path, rows: list[list[str]],
+                                              sep: str, newline: str) -> None:
+    """Whatever the text, _fast_boxes (numpy's C parser) gives the boxes or the error that
+    read_boxes (the line-by-line reader with file-and-line messages) gives."""
+    from stt_bench.foreign import _fast_boxes
+    from stt_bench.results import read_boxes
+
+    path = tmp_path / "Seq.txt"
+    path.write_text(newline.join(sep.join(r) for r in rows), encoding="utf-8")
+    assert _verdict(_fast_boxes, path) == _verdict(read_boxes, path)
