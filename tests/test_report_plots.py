@@ -1,8 +1,10 @@
-"""Plots, the qualitative strip and index.html: files written, titles, legends, many trackers."""
+"""Plots, the qualitative strip and index.html: files written, titles, legends, many trackers,
+and which figures a second report into the same folder redraws."""
 
 from __future__ import annotations
 
 import io
+import json
 from pathlib import Path
 
 import numpy as np
@@ -103,8 +105,93 @@ def test_qualitative_figure_of_chosen_sequences_and_frames_and_its_video(tmp_pat
     assert (out / "qualitative.png").is_file()
     video = cv2.VideoCapture(str(out / "qualitative_S2.mp4"))
     assert int(video.get(cv2.CAP_PROP_FRAME_COUNT)) == 8
+    before = _stats(out)
+    assert run_report(ds, store.root, out=out, stream=io.StringIO(), log=io.StringIO(),
+                      qualitative=opts) == 0
+    assert _stats(out) == before  # the video too is not encoded again
     result = evaluate(ds, {"A": {s.name: s.ground_truth for s in ds}})
     fig = qualitative_strip(result, ds, {"A": {}}, ["S2"], frames=[2, 5, 7])
     assert fig is not None and len(fig.axes) == 3  # one row, the three frames asked for
     with pytest.raises(DatasetError, match="no sequence Nope"):
         qualitative_strip(result, ds, {"A": {}}, ["Nope"])
+
+
+def _stats(out: Path) -> dict[str, tuple[int, int]]:
+    """Each figure file's (mtime, inode): a redrawn file is a new file (renamed onto it)."""
+    return {p.name: (p.stat().st_mtime_ns, p.stat().st_ino)
+            for p in sorted(out.iterdir()) if p.suffix in (".png", ".pdf", ".mp4")}
+
+
+def test_a_second_report_redraws_only_the_figures_whose_data_changed(tmp_path: Path) -> None:
+    import os
+
+    ds = _dataset(tmp_path, with_images=True)
+    store = ResultStore(tmp_path / "results")
+    for k, name in enumerate(("A", "B")):
+        for s in ds:
+            store.write_sequence("toy", name, s.name, s.ground_truth + [2.0 * k, 0, 0, 0],
+                                 np.full(len(s), 0.01))
+    out = tmp_path / "report"
+
+    def report() -> dict[str, tuple[int, int]]:
+        assert run_report(ds, store.root, out=out, stream=io.StringIO(),
+                          log=io.StringIO()) == 0
+        return _stats(out)
+
+    first = report()
+    assert len(first) == 12  # success, precision, 2 attribute grids, subset_pair, qualitative
+    manifest = json.loads((out / "plots.json").read_text())
+    assert set(manifest["figures"]) == {n.rsplit(".", 1)[0] for n in first}
+    assert report() == first  # nothing changed: nothing redrawn
+
+    # B worse on S2 only (not in subset "pair"; the ranking stays A, B): every figure that
+    # shows S2's scores or boxes is redrawn, the subset's is not
+    s2 = ds["S2"]
+    store.write_sequence("toy", "B", "S2", s2.ground_truth + [5.0, 0, 0, 0],
+                         np.full(len(s2), 0.01))
+    third = report()
+    redrawn = {n for n in third if third[n] != first[n]}
+    assert redrawn == set(first) - {"subset_pair.png", "subset_pair.pdf"}
+
+    # a figure file removed: that figure alone is drawn again
+    (out / "subset_pair.pdf").unlink()
+    fourth = report()
+    assert {n for n in fourth if fourth[n] != third.get(n)} == {"subset_pair.png",
+                                                                "subset_pair.pdf"}
+    # an image the qualitative strip shows changed on disk (frames 1, 3, 5, 7 are shown)
+    frame = tmp_path / "img" / "s0_0003.png"
+    cv2.imwrite(str(frame), np.full((80, 120, 3), 200, np.uint8))
+    os.utime(frame, ns=(frame.stat().st_atime_ns, frame.stat().st_mtime_ns + 10**9))
+    fifth = report()
+    assert {n for n in fifth if fifth[n] != fourth[n]} == {"qualitative.png",
+                                                           "qualitative.pdf"}
+
+
+def test_figure_cache_draws_when_the_digest_changes_or_a_file_or_manifest_is_bad(
+        tmp_path: Path) -> None:
+    from stt_bench.reports.plots import FigureCache, new_figure
+
+    calls: list[dict[str, object]] = []
+
+    def render(data: dict[str, object]):
+        calls.append(data)
+        fig, ax = new_figure(figsize=(1, 1))
+        ax.set_title(str(data["title"]))
+        return fig
+
+    def draw(data: dict[str, object]) -> None:
+        cache = FigureCache(tmp_path)
+        assert cache.draw("fig", data, render) == [tmp_path / "fig.png", tmp_path / "fig.pdf"]
+        cache.save()
+
+    data = {"title": "a", "y": np.array([0.1, np.nan])}
+    draw(data)
+    draw({"title": "a", "y": np.array([0.1, np.nan])})  # equal data (NaN too): not drawn
+    assert len(calls) == 1
+    draw({"title": "a", "y": np.array([0.1, 0.2])})
+    draw({"title": "b", "y": np.array([0.1, 0.2])})
+    assert len(calls) == 3
+    (tmp_path / "plots.json").write_text("{not json")
+    draw({"title": "b", "y": np.array([0.1, 0.2])})  # unreadable manifest: drawn again
+    assert len(calls) == 4
+    assert not list(tmp_path.glob(".*"))  # no temporary file left behind
