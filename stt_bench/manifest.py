@@ -78,10 +78,15 @@ def record_run(path: Path, run: dict[str, Any]) -> None:
     history: list[dict[str, Any]] = []
     if path.is_file():
         try:
-            history = list(json.loads(path.read_text(encoding="utf-8")).get("runs", []))
+            old = json.loads(path.read_text(encoding="utf-8"))
         except json.JSONDecodeError as exc:
             raise ResultFileError(f"{path}, line {exc.lineno}: manifest is not valid JSON "
                                   f"({exc.msg}); move it away to start a fresh run") from None
+        runs = old.get("runs", []) if isinstance(old, dict) else None
+        if not isinstance(runs, list):  # a hand-edited file: never .get() on a list
+            raise ResultFileError(f"{path}: expected a JSON object whose \"runs\" is a list "
+                                  "(the run manifest); move it away to start a fresh run")
+        history = [r for r in runs if isinstance(r, dict)]
     if history and history[-1].get("run_id") == run.get("run_id"):
         history[-1] = run
     else:

@@ -299,13 +299,27 @@ def _check_params(store: ResultStore, dataset: str, tracker: str,
     manifest = store.read_manifest(dataset, tracker, experiment)
     if manifest is None or force:
         return
-    old = manifest.get("params")
-    if old is not None and old != params:
+    if "params" not in manifest:  # written before params were recorded: nothing to compare
+        return
+    old = manifest["params"]
+    if not isinstance(old, dict):  # hand-edited or another tool's: say so, not .get() fails
+        raise RunError(
+            f"{store.manifest_path(dataset, tracker, experiment)}: \"params\" is a JSON "
+            f"{_json_type(old)}, expected an object of the tracker's parameters; fix or move "
+            "the file away, or use --force to re-run the results it describes")
+    if old != params:
         changed = sorted(k for k in set(old) | set(params) if old.get(k) != params.get(k))
         raise RunError(
             f"{store.manifest_path(dataset, tracker, experiment)}: existing results of "
             f"{tracker!r} were made with other parameters ({', '.join(changed)}); use --force "
             "to re-run them, or another --results folder")
+
+
+def _json_type(value: Any) -> str:
+    """The JSON name of a decoded value's type (null, array, string ...)."""
+    names = {type(None): "null", bool: "boolean", list: "array", str: "string",
+             int: "number", float: "number", dict: "object"}
+    return names.get(type(value), type(value).__name__)
 
 
 def _stored_speed(store: ResultStore, dataset: str, tracker: str, sequence: str,

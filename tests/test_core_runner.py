@@ -105,6 +105,30 @@ def test_other_parameters_into_the_same_folder_are_refused(toy_registry: Registr
         _run(toy_registry, toy_root, tmp_path, ["toy-walk"], overrides={"toy-walk": {"step": "3"}})
 
 
+@pytest.mark.parametrize("params", [[1, 2], "step=3", None])
+def test_a_run_json_whose_params_is_not_an_object_is_one_line(toy_registry: Registry,
+                                                              toy_root: Path, tmp_path: Path,
+                                                              params: object) -> None:
+    from stt_bench.results import ResultFileError
+
+    _run(toy_registry, toy_root, tmp_path, ["toy-static"])
+    path = tmp_path / "toy" / "toy-static" / "run.json"
+    doc = json.loads(path.read_text())
+    path.write_text(json.dumps({**doc, "params": params}))
+    kind = {list: "array", str: "string", type(None): "null"}[type(params)]
+    with pytest.raises(RunError) as err:
+        _run(toy_registry, toy_root, tmp_path, ["toy-static"])
+    assert str(err.value).startswith(f'{path}: "params" is a JSON {kind}, expected an object')
+    assert "\n" not in str(err.value)
+    # --force re-runs regardless; a "runs" history that is not a list is one line too
+    path.write_text(json.dumps({**doc, "params": params, "runs": "lost"}))
+    with pytest.raises(ResultFileError, match=r'run.json: expected a JSON object whose "runs" '
+                                              r"is a list"):
+        _run(toy_registry, toy_root, tmp_path, ["toy-static"], force=True)
+    path.write_text(json.dumps({**doc, "params": params}))
+    assert not _run(toy_registry, toy_root, tmp_path, ["toy-static"], force=True).failed
+
+
 def test_manifest_records_the_run(toy_registry: Registry, toy_root: Path, tmp_path: Path) -> None:
     _run(toy_registry, toy_root, tmp_path, ["toy-sleep"], seed=7,
          overrides={"toy-sleep": {"delay": "0.001"}})
