@@ -167,3 +167,88 @@ def test_writes_all_tables_and_index_without_plots(results, tmp_path: Path) -> N
     assert json.loads((out / "table.json").read_text())["dataset"] == "toy"
     html = (out / "index.html").read_text()
     assert "Bad*" in html and "precision at 20 px" in html
+
+
+def _expected_cells(r, trackers: list[str], seq: str, keys: tuple[str, ...]) -> list[str]:
+    """Each tracker's sequence_scores() as the tables print them, the row's best in bold."""
+    import math
+
+    scores = {n: r.trackers[n].sequence_scores().get(seq, {}) for n in trackers}
+    best = {k: max((scores[n][k] for n in trackers if k in scores[n]
+                    and math.isfinite(scores[n][k])), default=None) for k in keys}
+    cells = []
+    for n in trackers:
+        for k in keys:
+            v = scores[n].get(k)
+            if v is None or not math.isfinite(v):
+                cells.append("–")
+                continue
+            text = f"{v:.1f}" if k == "fps" else f"{100 * v:.1f}"
+            cells.append(f"**{text}**" if v == best[k] else text)
+    return cells
+
+
+def test_per_sequence_tables_hold_every_trackers_sequence_scores(results, tmp_path: Path
+                                                                  ) -> None:
+    ds, root = results
+    out = tmp_path / "report"
+    run_report(ds, root, out=out, stream=io.StringIO(), log=io.StringIO(), plots=False)
+    r = _result(ds, root)
+    keys = ("success_auc", "precision", "fps")
+    md = (out / "table_sequences.md").read_text()
+    assert md.startswith("**Per-sequence scores: OPE on toy (4 sequences), preset `otb`")
+    lines = [line for line in md.splitlines() if line.startswith("| ")]
+    assert lines[0] == ("| Sequence | Good AUC (%) | Good P@20px (%) | Good FPS | Bad* AUC (%) "
+                        "| Bad* P@20px (%) | Bad* FPS |")
+    rows = {cells[0]: cells[1:] for cells in
+            ([c.strip() for c in line.strip("| ").split(" | ")] for line in lines[1:])}
+    assert list(rows) == ["Seq0", "Seq1", "Seq2", "Seq3"]  # the dataset's order
+    for seq, cells in rows.items():
+        assert cells == _expected_cells(r, ["Good", "Bad"], seq, keys), seq
+    assert rows["Seq3"][3:] == ["–", "–", "–"]  # Bad has no result there
+    good = r.trackers["Good"].sequence_scores()["Seq0"]
+    assert rows["Seq0"][0] == f"**{100 * good['success_auc']:.1f}**"  # 1 px off beats 9 px
+
+    tex = (out / "table_sequences.tex").read_text()
+    assert r"\multicolumn{3}{c}{Good} & \multicolumn{3}{c}{Bad$^{*}$} \\" in tex
+    assert r"\cmidrule(lr){2-4} \cmidrule(lr){5-7}" in tex
+    tex_rows = {line.split(" & ")[0]: line.removesuffix(r" \\").split(" & ")[1:]
+                for line in tex.splitlines() if line.startswith("Seq") and "&" in line
+                and not line.startswith("Sequence")}
+    assert list(tex_rows) == list(rows)
+    for seq, cells in tex_rows.items():  # the same cells, bold and dashes in LaTeX
+        expect = [rf"\textbf{{{c[2:-2]}}}" if c.startswith("**") else c.replace("–", "--")
+                  for c in rows[seq]]
+        assert cells == expect, seq
+
+    page = (out / "index.html").read_text()
+    assert "<summary>Per-sequence scores (4 sequences" in page
+    assert f"<td><strong>{100 * good['success_auc']:.1f}</strong></td>" in page
+    assert '<th class="group" colspan="3">Bad*</th>' in page
+    assert 'href="table_sequences.md"' in page and 'href="table_sequences.tex"' in page
+    doc = json.loads((out / "table.json").read_text())  # the JSON holds the same scores
+    assert doc["trackers"]["Good"]["sequences"]["Seq0"]["success_auc"] == pytest.approx(
+        good["success_auc"])
+
+
+def test_per_sequence_table_without_fps_and_with_the_leader_missing_a_sequence() -> None:
+    from stt_bench.evaluation import evaluate
+    from stt_bench.reports.tables import format_sequence_table, sequence_table
+
+    ds = _dataset()
+    boxes = {"A": {s.name: s.ground_truth for s in ds if s.name != "Seq1"},
+             "B": {s.name: s.ground_truth + [5.0, 0, 0, 0] for s in ds}}
+    r = evaluate(ds, boxes)  # no times: no FPS columns
+    table = sequence_table(r)
+    assert table["trackers"] == ["A", "B"] and table["columns"] == ["success_auc", "precision"]
+    # A ranks first but lacks Seq1: B's Seq1 still goes in its place, not at the end
+    assert [seq for seq, _ in table["rows"]] == ["Seq0", "Seq1", "Seq2", "Seq3"]
+    md = format_sequence_table(r, "md")
+    assert "FPS" not in md
+    line = next(x for x in md.splitlines() if x.startswith("| Seq1 |"))
+    b = r.trackers["B"].sequence_scores()["Seq1"]
+    assert line == (f"| Seq1 | – | – | **{100 * b['success_auc']:.1f}** | "
+                    f"**{100 * b['precision']:.1f}** |")
+    assert format_sequence_table(r, "json") == format_table(r, "json")
+    with pytest.raises(ValueError, match="per-sequence"):
+        format_sequence_table(r, "csv")

@@ -333,7 +333,7 @@ def write_report(result: EvaluationResult, out: Path, *, dataset: Dataset | None
 
     ``pages`` (title, folder relative to the report root) are the experiments the index
     links to; ``here`` is this page's own folder ("" = the root)."""
-    from stt_bench.reports.tables import format_table
+    from stt_bench.reports.tables import format_sequence_table, format_table
 
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
@@ -341,17 +341,26 @@ def write_report(result: EvaluationResult, out: Path, *, dataset: Dataset | None
         path = out / f"table.{ext}"
         atomic_write_text(path, format_table(result, fmt))
         written.append(path)
+    for ext, fmt in (("md", "md"), ("tex", "latex")):  # table.json has them already
+        path = out / f"table_sequences.{ext}"
+        atomic_write_text(path, format_sequence_table(result, fmt))
+        written.append(path)
     figures: list[Path] = []
     if plots:
-        from stt_bench.reports.plots import write_plots
+        from stt_bench.reports.plots import FigureCache, write_plots
 
-        figures = write_plots(result, out)
-        if dataset is not None and found:
-            from stt_bench.reports.qualitative import write_qualitative
+        # one plots.json for the folder: figures whose data is unchanged are not redrawn
+        cache = FigureCache(out)
+        try:
+            figures = write_plots(result, out, cache)
+            if dataset is not None and found:
+                from stt_bench.reports.qualitative import write_qualitative
 
-            figures += write_qualitative(result, dataset,
-                                         {t: tr.boxes for t, tr in found.items()}, out,
-                                         **(qualitative or {}))
+                figures += write_qualitative(result, dataset,
+                                             {t: tr.boxes for t, tr in found.items()}, out,
+                                             **(qualitative or {}), cache=cache)
+        finally:
+            cache.save()  # what was drawn before a failure need not be drawn again
     written += figures
     from stt_bench.reports.html import write_index
 

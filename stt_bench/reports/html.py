@@ -1,4 +1,5 @@
-"""index.html: the table, the notes and every plot of a report, in one self-contained page."""
+"""index.html: the table, the notes, the per-sequence table (folded) and every plot of a
+report, in one self-contained page."""
 
 from __future__ import annotations
 
@@ -10,8 +11,10 @@ from stt_bench.reports.tables import (
     INCOMPLETE_MARK,
     _display,
     _headers,
+    _tracker_label,
     caption,
     footnotes,
+    sequence_table,
     table_rows,
 )
 from stt_bench.results import atomic_write_text
@@ -33,6 +36,7 @@ figure { margin: 1em 0; display: inline-block; vertical-align: top; }
 figure img { max-width: 100%; border: 1px solid #eee; }
 figcaption { font-size: 0.85em; color: #555; }
 details { margin: 1em 0; } summary { cursor: pointer; }
+th.group { text-align: center; } td strong { font-weight: 700; }
 """
 
 _FIGURE_TITLES = {
@@ -65,6 +69,28 @@ def experiment_links(pages: list[tuple[str, str]], here: str) -> str:
     return f'<p class="meta">Experiments: {" · ".join(items)}</p>'
 
 
+def _sequence_section(result: EvaluationResult) -> str:
+    """The per-sequence table in a folded <details> (it can be long): rows = sequences, a
+    column group per tracker, each row's best in bold."""
+    e = html.escape
+    table = sequence_table(result)
+    if not table["rows"]:
+        return ""
+    k = len(table["headers"])
+    groups = "".join(f'<th class="group" colspan="{k}">{e(_tracker_label(result, n))}</th>'
+                     for n in table["trackers"])
+    heads = "".join(f"<th>{e(h)}</th>" for h in table["headers"]) * len(table["trackers"])
+    body = "".join(
+        f"<tr><td>{e(seq)}</td>" + "".join(
+            f"<td><strong>{e(text)}</strong></td>" if best else f"<td>{e(text)}</td>"
+            for _, text, best in cells) + "</tr>"
+        for seq, cells in table["rows"])
+    return (f"<details><summary>Per-sequence scores ({len(table['rows'])} sequences; the best "
+            "of each row in bold)</summary>"
+            f'<table><thead><tr><th rowspan="2">Sequence</th>{groups}</tr><tr>{heads}</tr>'
+            f"</thead><tbody>{body}</tbody></table></details>")
+
+
 def write_index(result: EvaluationResult, out: Path, figures: list[Path],
                 pages: list[tuple[str, str]] | None = None, here: str = "") -> Path:
     """Write ``out/index.html`` linking the tables and showing every PNG in ``figures``;
@@ -86,8 +112,9 @@ def write_index(result: EvaluationResult, out: Path, figures: list[Path],
         link = f' (<a href="{e(pdf.name)}">PDF</a>)' if pdf in figures else ""
         figs.append(f'<figure><img src="{e(p.name)}" alt="{e(_figure_title(p.stem))}">'
                     f"<figcaption>{e(_figure_title(p.stem))}{link}</figcaption></figure>")
-    downloads = " · ".join(f'<a href="table.{x}">table.{x}</a>' for x in ("md", "csv", "tex",
-                                                                          "json"))
+    downloads = " · ".join(f'<a href="{x}">{x}</a>' for x in (
+        "table.md", "table.csv", "table.tex", "table.json", "table_sequences.md",
+        "table_sequences.tex"))
     details = (f'<details><summary>{len(result.warnings)} warning(s)</summary>'
                f'<ul class="notes">{warn}</ul></details>') if warn else ""
     page = f"""<!DOCTYPE html>
@@ -104,6 +131,7 @@ thresholds; precision = fraction of frames with centre error &le;
 dataset has.</p>
 <table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>
 <ul class="notes">{notes}</ul>
+{_sequence_section(result)}
 <p>Tables: {downloads}</p>
 {details}
 <h2>Plots</h2>

@@ -1,4 +1,6 @@
-"""The comparison table (the paper's Table 2 and more) in Markdown, CSV, LaTeX and JSON.
+"""The comparison table (the paper's Table 2 and more) in Markdown, CSV, LaTeX and JSON, and
+the per-sequence table (rows = sequences, each tracker's AUC, precision and FPS) in Markdown
+and LaTeX (:func:`format_sequence_table`; index.html shows it too, JSON has it already).
 
 Scores are shown in percent in the human formats and as fractions in [0, 1] in JSON. The
 JSON schema is stable (scripts read it)::
@@ -22,12 +24,16 @@ from typing import Any
 from stt_bench.evaluation import EvaluationResult, Significance
 
 __all__ = [
+    "format_sequence_table",
     "format_table",
+    "sequence_table",
     "table_csv",
     "table_json",
     "table_latex",
     "table_markdown",
     "table_rows",
+    "table_sequences_latex",
+    "table_sequences_markdown",
 ]
 
 INCOMPLETE_MARK = "*"
@@ -280,3 +286,113 @@ def format_table(result: EvaluationResult, fmt: str) -> str:
     if fmt == "json":
         return json.dumps(table_json(result), indent=2) + "\n"
     raise ValueError(f"unknown table format {fmt!r} (md, csv, latex, json)")
+
+
+# ----------------------------------------------------------------------------- per sequence
+
+def _sequence_order(result: EvaluationResult) -> list[str]:
+    """Every sequence some tracker was scored on, in the dataset's order: each tracker lists
+    its own in that order, so one tracker's sequences go in after their predecessor."""
+    order: list[str] = []
+    for name in result.ranking():
+        at = 0
+        for seq in result.trackers[name].sequences:
+            if seq in order:
+                at = order.index(seq) + 1
+            else:
+                order.insert(at, seq)
+                at += 1
+    return order
+
+
+def sequence_table(result: EvaluationResult) -> dict[str, Any]:
+    """The per-sequence table as data: ``trackers`` (ranking order), ``columns`` (keys of
+    :meth:`TrackerEvaluation.sequence_scores`; ``fps`` only when some sequence's is known),
+    ``headers`` (one per column) and ``rows``: one (sequence, cells) per sequence, each cell
+    (value, text, best) per tracker and column, tracker-major; the best finite value of each
+    column kind in a row is marked, as the main LaTeX table marks each column's best."""
+    trackers = result.ranking()
+    scores = {n: result.trackers[n].sequence_scores() for n in trackers}
+    with_fps = any(math.isfinite(d["fps"]) for sc in scores.values() for d in sc.values())
+    columns = ["success_auc", "precision"] + (["fps"] if with_fps else [])
+    thr = _thr(result)
+    names = {"success_auc": "AUC (%)", "precision": f"P@{thr}px (%)", "fps": "FPS"}
+    shown = {"success_auc": _pct, "precision": _pct, "fps": _fps}
+    rows = []
+    for seq in _sequence_order(result):
+        values = {(n, k): scores[n].get(seq, {}).get(k, math.nan)
+                  for n in trackers for k in columns}
+        best = {k: max((v for (_, key), v in values.items() if key == k and math.isfinite(v)),
+                       default=math.nan) for k in columns}
+        rows.append((seq, [(values[n, k], shown[k](values[n, k]),
+                            math.isfinite(values[n, k]) and values[n, k] == best[k])
+                           for n in trackers for k in columns]))
+    return {"trackers": trackers, "columns": columns,
+            "headers": [names[k] for k in columns], "rows": rows}
+
+
+def _tracker_label(result: EvaluationResult, name: str) -> str:
+    t = result.trackers[name]
+    return name + (INCOMPLETE_MARK if t.overall.n_sequences < result.n_dataset_sequences
+                   else "")
+
+
+def table_sequences_markdown(result: EvaluationResult) -> str:
+    """Rows = sequences, per tracker its AUC, precision (and FPS); each row's best in bold."""
+    table = sequence_table(result)
+    headers = ["Sequence"] + [f"{_tracker_label(result, n)} {h}" for n in table["trackers"]
+                              for h in table["headers"]]
+    lines = [f"**Per-sequence scores: {caption(result)}**", "",
+             "| " + " | ".join(headers) + " |",
+             "|" + "|".join(["---"] + ["---:"] * (len(headers) - 1)) + "|"]
+    for seq, cells in table["rows"]:
+        lines.append("| " + " | ".join([seq] + [f"**{text}**" if best else text
+                                                for _, text, best in cells]) + " |")
+    note = "The best score of each row in bold; – = no score (missing, failed or not measured)"
+    if any(_tracker_label(result, n) != n for n in table["trackers"]):
+        note += (f"; {INCOMPLETE_MARK} = scored over fewer sequences than the dataset has "
+                 "(see table.md)")
+    lines += ["", note + "."]
+    return "\n".join(lines) + "\n"
+
+
+def table_sequences_latex(result: EvaluationResult) -> str:
+    """A booktabs table: one column group per tracker; each row's best in bold."""
+    table = sequence_table(result)
+    k = len(table["headers"])
+    group = [rf"\multicolumn{{{k}}}{{c}}{{{_tex(n)}"
+             + (r"$^{*}$" if _tracker_label(result, n) != n else "") + "}"
+             for n in table["trackers"]]
+    rules = " ".join(rf"\cmidrule(lr){{{2 + i * k}-{1 + (i + 1) * k}}}"
+                     for i in range(len(table["trackers"])))
+    head = [_tex(h) for h in table["headers"]]
+    body = []
+    for seq, cells in table["rows"]:
+        texts = [(rf"\textbf{{{text}}}" if best else text).replace("–", "--")
+                 for _, text, best in cells]
+        body.append(" & ".join([_tex(seq), *texts]) + r" \\")
+    what = "One-pass evaluation" if result.experiment == "OPE" else _tex(result.experiment)
+    cap = (f"Per-sequence scores: {what} on {_tex(result.dataset)}, preset "
+           f"{_tex(result.preset)}, AUC and precision at {_thr(result)} px in \\%; the best "
+           "of each row in bold.")
+    if any(_tracker_label(result, n) != n for n in table["trackers"]):
+        cap += r" $^{*}$Scored over fewer sequences than the dataset has."
+    return "\n".join([
+        r"\begin{table}[t]", r"\centering", r"\caption{" + cap + "}",
+        r"\begin{tabular}{l" + "r" * (k * len(table["trackers"])) + "}", r"\toprule",
+        " & ".join(["", *group]) + r" \\", rules,
+        " & ".join(["Sequence", *head * len(table["trackers"])]) + r" \\", r"\midrule",
+        *body, r"\bottomrule", r"\end{tabular}", r"\end{table}", "",
+    ])
+
+
+def format_sequence_table(result: EvaluationResult, fmt: str) -> str:
+    """The per-sequence table as text in ``fmt`` (md, latex/tex; json: the main table's
+    document, which holds every sequence's scores)."""
+    if fmt == "md":
+        return table_sequences_markdown(result)
+    if fmt in ("latex", "tex"):
+        return table_sequences_latex(result)
+    if fmt == "json":
+        return format_table(result, "json")
+    raise ValueError(f"unknown per-sequence table format {fmt!r} (md, latex, json)")
