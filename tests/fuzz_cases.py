@@ -334,9 +334,39 @@ def cleanup(path: Path) -> None:
         loop.unlink()
 
 
-def _in_child(reader: Reader, path: Path, kind: str, data: bytes) -> tuple[str, str]:
+def _drop_root_file_access() -> str:
+    """Linux: give up root's right to read and search any file (CAP_DAC_OVERRIDE,
+    CAP_DAC_READ_SEARCH) in this process, so that a mode-000 file is unreadable here as it is
+    for any user: the kernel's own EACCES, whichever way a reader opens the file. "" when
+    done, else why not."""
+    import ctypes
+
+    class Header(ctypes.Structure):
+        _fields_ = [("version", ctypes.c_uint32), ("pid", ctypes.c_int)]
+
+    class Data(ctypes.Structure):
+        _fields_ = [("effective", ctypes.c_uint32), ("permitted", ctypes.c_uint32),
+                    ("inheritable", ctypes.c_uint32)]
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        header, data = Header(0x20080522, 0), (Data * 2)()  # _LINUX_CAPABILITY_VERSION_3
+        if libc.capget(ctypes.byref(header), data) != 0:
+            return f"capget: errno {ctypes.get_errno()}"
+        data[0].effective &= ~((1 << 1) | (1 << 2)) & 0xFFFFFFFF
+        data[0].permitted &= ~((1 << 1) | (1 << 2)) & 0xFFFFFFFF
+        if libc.capset(ctypes.byref(header), data) != 0:
+            return f"capset: errno {ctypes.get_errno()}"
+    except (OSError, AttributeError) as exc:  # not Linux
+        return f"{type(exc).__name__}: {exc}"
+    return ""
+
+
+def _in_child(reader: Reader, path: Path, kind: str, data: bytes,
+              unprivileged: bool = False) -> tuple[str, str]:
     """``classify`` in a forked child, so that a crash of a C extension (scipy's MATLAB reader
-    segfaults on some corrupt files) is an outcome, not the end of the run."""
+    segfaults on some corrupt files) is an outcome, not the end of the run; ``unprivileged``:
+    the child first gives up root's file access (:func:`_drop_root_file_access`)."""
     rfd, wfd = os.pipe()
     pid = os.fork()
     if pid == 0:  # the child: classify, send the answer, leave without cleanup handlers
@@ -344,7 +374,10 @@ def _in_child(reader: Reader, path: Path, kind: str, data: bytes) -> tuple[str, 
         faulthandler.disable()  # the crash is the outcome; no C traceback on stderr
         try:
             os.close(rfd)
-            os.write(wfd, json.dumps(classify(reader, path, kind, data)).encode())
+            why = _drop_root_file_access() if unprivileged else ""
+            answer = ((OTHER, f"could not give up root's file access ({why})") if why
+                      else classify(reader, path, kind, data))
+            os.write(wfd, json.dumps(answer).encode())
         except BaseException:
             code = 1
         finally:
@@ -362,10 +395,13 @@ def _in_child(reader: Reader, path: Path, kind: str, data: bytes) -> tuple[str, 
 
 
 def run_one(folder: Path, reader: Reader, kind: str, seed: int) -> tuple[str, str]:
+    """Make the case, read it, clean up: (outcome, detail). Run as root, the unreadable
+    case is read in a child that has given up root's right to read any file."""
     path, data = make_case(folder, reader, kind, seed)
     try:
-        if reader.isolate and hasattr(os, "fork"):
-            return _in_child(reader, path, kind, data)
+        unprivileged = kind == "unreadable" and IS_ROOT
+        if (reader.isolate or unprivileged) and hasattr(os, "fork"):
+            return _in_child(reader, path, kind, data, unprivileged)
         return classify(reader, path, kind, data)
     finally:
         cleanup(path)

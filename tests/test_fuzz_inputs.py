@@ -1,8 +1,9 @@
 """Bad-input fuzzing (issue 16): every reader ends in a well-formed load or one clear error.
 
 The generators and the property live in ``tests/fuzz_cases.py`` (shared with the big run,
-``benchmarks/fuzz_inputs.py --cases 10000``). Running as root, the unreadable-file case is
-skipped: root reads a mode-000 file.
+``benchmarks/fuzz_inputs.py --cases 10000``). Running as root (root reads a mode-000 file),
+the unreadable-file case is read in a forked child that has given up root's file access, so
+the kernel's own EACCES is what the readers meet, as a user's would be.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tests.fuzz_cases import FS_KINDS, IS_ROOT, KINDS, LOADED, OTHER, readers, run_one
+from tests.fuzz_cases import CLEAR, FS_KINDS, KINDS, LOADED, OTHER, readers, run_one
 
 READERS = readers()
 FUZZ = settings(max_examples=60, deadline=None, derandomize=True,
@@ -54,7 +55,8 @@ def test_corrupt_mat_file_does_not_crash(tmp_path: Path) -> None:
 @pytest.mark.parametrize("kind", FS_KINDS)
 @pytest.mark.parametrize("reader", READERS, ids=[r.name for r in READERS])
 def test_file_system_trouble_fails_clearly(reader, kind: str, tmp_path: Path) -> None:
-    if kind == "unreadable" and IS_ROOT:
-        pytest.skip("running as root: a mode-000 file is readable")
     outcome, detail = run_one(tmp_path, reader, kind, 0)
     assert outcome != OTHER, f"{reader.name}, {kind}: {detail}"
+    if kind == "unreadable":  # never loaded: the one line names the file and why
+        assert outcome == CLEAR and "Permission denied" in detail, detail
+        assert reader.filename.rsplit("/", 1)[-1] in detail
