@@ -14,16 +14,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from stt_bench.datasets.base import DatasetError
-from stt_bench.datasets.otb import (
+from stt_bench.datasets.fileio import (
     DatasetWarning,
     _rows_of,
     fast_number_matrix,
     image_size,
     list_frames,
-    load_otb,
-    parse_ground_truth,
     read_attribute_table,
 )
+from stt_bench.datasets.otb import load_otb, parse_ground_truth
 
 _ENCODED: dict[tuple[str, int, int], bytes] = {}
 

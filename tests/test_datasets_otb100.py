@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from stt_bench.datasets.base import Dataset, DatasetError
-from stt_bench.datasets.otb import DatasetWarning, load_otb
+from stt_bench.datasets.fileio import DatasetWarning
+from stt_bench.datasets.otb import load_otb
 from stt_bench.datasets.otb100_table import OTB100, OTB_ATTRIBUTES, lookup
 from tests.test_datasets_otb import gt_rows, write_frames, write_seq
 

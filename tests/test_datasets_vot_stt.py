@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from stt_bench.datasets.base import DatasetError
-from stt_bench.datasets.otb import DatasetWarning
+from stt_bench.datasets.fileio import DatasetWarning
 from stt_bench.datasets.stt import STT_ATTRIBUTES, load_stt
 from stt_bench.datasets.vot import load_vot, parse_vot_ground_truth
 from tests.test_datasets_otb import frame_bytes, write_frames, write_seq

@@ -13,14 +13,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from stt_bench.datasets.base import Dataset, DatasetError
-from stt_bench.datasets.otb import (
-    assemble,
-    check_root,
-    dataset_warning,
-    find_sequence_folders,
-    gt_files,
-    load_otb_folder,
-)
+from stt_bench.datasets.fileio import assemble, check_root, dataset_warning, find_sequence_folders
+from stt_bench.datasets.otb import gt_files, load_otb_folder  # an STT sequence is an OTB folder
 
 __all__ = ["STT_ATTRIBUTES", "STT_FRAME_SIZE", "STT_THRESHOLD", "load_stt"]
 

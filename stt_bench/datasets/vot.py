@@ -19,7 +19,7 @@ import numpy as np
 
 from stt_bench.boxes import polygon_to_box
 from stt_bench.datasets.base import Dataset, DatasetError, Sequence
-from stt_bench.datasets.otb import (
+from stt_bench.datasets.fileio import (
     assemble,
     check_root,
     dataset_warning,
