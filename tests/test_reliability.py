@@ -114,6 +114,21 @@ def test_a_hung_or_dying_tracker_is_killed_and_the_run_goes_on(toy_root: Path, t
                                     "concurrent_per_host": jobs}
 
 
+def test_a_run_over_the_sequence_timeout_is_killed(toy_registry: Registry, toy_root: Path,
+                                                   tmp_path: Path) -> None:
+    from stt_bench.datasets.base import Dataset
+    from stt_bench.runner import run_benchmark
+
+    seq = toy_registry.load_dataset("toy", toy_root)["toy00"]  # 12 frames x 0.5 s: 6 s
+    with pytest.warns(RuntimeWarning, match=r"toy-sleep failed on toy00: timed out: the run "
+                                            r"took over 2 s \(--timeout-seq\), at frame \d+"):
+        summary = run_benchmark(toy_registry, Dataset("toy", [seq]), ["toy-sleep"], tmp_path,
+                                overrides={"toy-sleep": {"delay": "0.5"}}, progress=False,
+                                plugins=[str(TOY_PLUGIN)], timeout_seq=2)
+    assert [o.sequence for o in summary.failed] == ["toy00"]
+    assert not (tmp_path / "toy" / "toy-sleep" / "toy00.txt").exists()
+
+
 def test_a_leaking_tracker_is_killed_at_the_memory_limit(toy_root: Path, tmp_path: Path) -> None:
     import re
 
