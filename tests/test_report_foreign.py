@@ -173,3 +173,31 @@ def test_the_fast_and_the_exact_readers_agree(tmp_path: Path, rows: list[list[st
     path = tmp_path / "Seq.txt"
     path.write_text(newline.join(sep.join(r) for r in rows), encoding="utf-8")
     assert _verdict(_fast_boxes, path) == _verdict(read_boxes, path)
+
+
+def test_a_crash_in_the_mat_reader_is_one_error_naming_the_file(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """scipy's C reader segfaults on some corrupt .mat files (the fuzzing found 88 in 5,668);
+    the file is read in a child process, so the report gets an error, not a dead process."""
+    import os
+    import signal
+
+    import stt_bench.foreign as foreign
+
+    def crash(path: Path) -> None:
+        os.kill(os.getpid(), signal.SIGSEGV)
+
+    real = foreign._read_mat
+    foreign._MAT_READER.stop()  # the next reader child is forked with the crashing reader
+    monkeypatch.setattr(foreign, "_read_mat", crash)
+    path = tmp_path / "basketball_KCF.mat"
+    path.write_bytes(b"MATLAB 5.0 MAT-file")
+    with pytest.raises(ResultFileError, match=r"basketball_KCF\.mat: the MATLAB reader "
+                                              r"\(scipy\) crashed on this file \(signal 11\)"):
+        read_mat_result(path)
+    # the next file gets a fresh reader
+    monkeypatch.setattr(foreign, "_read_mat", real)
+    scipy_io = pytest.importorskip("scipy.io")
+    good = tmp_path / "basketball_CSK.mat"
+    scipy_io.savemat(good, {"result": np.ones((3, 4))})
+    np.testing.assert_array_equal(read_mat_result(good)[0], np.ones((3, 4)))
