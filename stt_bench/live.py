@@ -150,7 +150,7 @@ class _FolderSource(Source):
     kind = "folder"
 
     def __init__(self, folder: Path, fps: float | None) -> None:
-        from stt_bench.datasets.otb import IMAGE_EXTENSIONS, image_size, list_frames
+        from stt_bench.datasets.fileio import IMAGE_EXTENSIONS, image_size, list_frames
 
         frame_dir, numbered = list_frames(folder)
         self.paths = [p for _, p in numbered]

@@ -379,3 +379,23 @@ def test_dataset_attribute_table_overrides_and_accepts_aliases(tmp_path: Path) -
     assert ds["Solo"].attributes == ("SV",)
     with pytest.raises(DatasetError, match="attribute table .* does not exist"):
         load_otb(tmp_path, attributes=Path("missing.csv"))
+
+
+def test_dataset_lookup_by_name_or_alias_sees_every_edit_of_the_list() -> None:
+    """Dataset[name] uses a position table; replacing, appending or reordering sequences
+    must never return a stale one."""
+    from stt_bench.datasets.base import Dataset, Sequence
+
+    def seq(name: str, *aliases: str) -> Sequence:
+        return Sequence(name, [], np.ones((2, 4)), aliases=aliases)
+
+    ds = Dataset("d", [seq("A", "a1"), seq("B"), seq("C", "B")])
+    assert ds["a1"].name == "A" and ds["B"].name == "B"  # a name beats a later alias
+    ds.sequences[0] = seq("Z")  # replaced in place: same list, same length
+    assert ds["Z"].name == "Z"
+    with pytest.raises(KeyError):
+        ds["a1"]
+    ds.sequences.append(seq("D", "dd"))
+    assert ds["dd"].name == "D"
+    ds.sequences = list(reversed(ds.sequences))
+    assert ds.resolve("B") == "C"  # now the first sequence answering to "B" is C (alias)

@@ -18,7 +18,8 @@ import pytest
 
 import stt_bench
 from stt_bench.datasets.base import DatasetError
-from stt_bench.datasets.otb import DatasetWarning, load_otb
+from stt_bench.datasets.fileio import DatasetWarning
+from stt_bench.datasets.otb import load_otb
 from stt_bench.datasets.stt import load_stt
 from stt_bench.datasets.video import VideoFrames, import_video
 from stt_bench.live import (

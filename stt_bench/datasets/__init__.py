@@ -1,4 +1,5 @@
-"""Datasets: the sequence model and the layout loaders (OTB, STT, VOT, synthetic)."""
+"""Datasets: the sequence model and the layout loaders (OTB, STT, VOT, video); the synthetic
+surgical generator is a plugin (``plugins/stt_synth``)."""
 
 from stt_bench.datasets.base import Dataset, DatasetError, DatasetSpec, Sequence, read_rgb
 

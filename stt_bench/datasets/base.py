@@ -110,7 +110,23 @@ class Dataset:
         return [s.name for s in self.sequences]
 
     def __getitem__(self, name: str) -> Sequence:
-        for seq in self.sequences:
+        # A name -> position table (a report looks up every result file: 1,400 linear scans
+        # of 100 sequences were a tenth of a cached report). It is rebuilt when the list is
+        # replaced or resized, and a hit is checked, so an edited list is never misread.
+        table = self.__dict__.get("_positions")
+        if table is None or table[0] is not self.sequences or table[1] != len(self.sequences):
+            positions: dict[str, int] = {}
+            for i, seq in enumerate(self.sequences):
+                for n in (seq.name, *seq.aliases):
+                    positions.setdefault(n, i)  # the first sequence wins, as a scan would
+            table = self.__dict__["_positions"] = (self.sequences, len(self.sequences),
+                                                   positions)
+        i = table[2].get(name)
+        if i is not None:
+            seq = self.sequences[i]
+            if seq.name == name or name in seq.aliases:
+                return seq
+        for seq in self.sequences:  # a miss, or a sequence replaced in place
             if seq.name == name or name in seq.aliases:
                 return seq
         raise KeyError(f"dataset {self.name!r} has no sequence {name!r}")

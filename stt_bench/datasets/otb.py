@@ -36,11 +36,6 @@ from stt_bench.datasets.fileio import (
     read_number_matrix,
     read_text,
 )
-
-# Older code imports these from here; they live in fileio now (redundant aliases re-export).
-from stt_bench.datasets.fileio import IMAGE_EXTENSIONS as IMAGE_EXTENSIONS
-from stt_bench.datasets.fileio import DatasetWarning as DatasetWarning
-from stt_bench.datasets.fileio import list_frames as list_frames
 from stt_bench.datasets.otb100_table import OTB_ATTRIBUTES, Otb100Entry, is_otb100_folder
 from stt_bench.datasets.otb100_table import lookup_folder as _table_entry
 from stt_bench.datasets.video import VideoFrames, find_video, video_frames_for
