@@ -252,3 +252,37 @@ def test_per_sequence_table_without_fps_and_with_the_leader_missing_a_sequence()
     assert format_sequence_table(r, "json") == format_table(r, "json")
     with pytest.raises(ValueError, match="per-sequence"):
         format_sequence_table(r, "csv")
+
+
+def test_vot_per_sequence_table_marks_the_highest_accuracy_and_fewest_failures(
+        tmp_path: Path) -> None:
+    from stt_bench.experiments import VotSupervised
+    from stt_bench.reports.vot import (
+        VotEvaluation,
+        VotTracker,
+        format_vot_sequence_table,
+        write_vot_report,
+    )
+    from stt_bench.vot_analysis import ARResult
+
+    def tracker(name: str, eao: float, per: dict[str, tuple[float, float]]) -> VotTracker:
+        ar = [ARResult(a, f, 0.0, 10.0) for a, f in per.values()]
+        return VotTracker(name, list(per), ar, ARResult(0.5, 1.0, 0.0, 10.0), eao,
+                          np.linspace(1, 0, 20), 30.0, missing=[])
+
+    result = VotEvaluation("toy", 3, VotSupervised(), {
+        "X": tracker("X", 0.4, {"s1": (0.61, 2.0), "s3": (0.5, 0.0)}),
+        "Y": tracker("Y", 0.3, {"s1": (0.55, 1.0), "s2": (0.7, 3.0), "s3": (0.5, 0.5)})})
+    md = format_vot_sequence_table(result)
+    rows = [line for line in md.splitlines() if line.startswith("| ")]
+    assert rows[0] == ("| Sequence | X Accuracy (%) | X Failures | Y Accuracy (%) | "
+                       "Y Failures |")
+    assert rows[1:] == ["| s1 | **61.0** | 2.00 | 55.0 | **1.00** |",
+                        "| s2 | – | – | **70.0** | **3.00** |",  # s2 after s1, as Y lists it
+                        "| s3 | **50.0** | **0.00** | **50.0** | 0.50 |"]
+    written = write_vot_report(result, tmp_path / "vot")
+    assert tmp_path / "vot" / "table_sequences.md" in written
+    assert (tmp_path / "vot" / "table_sequences.md").read_text() == md
+    page = (tmp_path / "vot" / "index.html").read_text()
+    assert "<summary>Per-sequence scores (3 sequences" in page
+    assert "<td>s2</td><td>–</td><td>–</td><td><strong>70.0</strong></td>" in page

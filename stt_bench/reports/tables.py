@@ -26,6 +26,7 @@ from stt_bench.evaluation import EvaluationResult, Significance
 __all__ = [
     "format_sequence_table",
     "format_table",
+    "merge_orders",
     "sequence_table",
     "table_csv",
     "table_json",
@@ -290,19 +291,19 @@ def format_table(result: EvaluationResult, fmt: str) -> str:
 
 # ----------------------------------------------------------------------------- per sequence
 
-def _sequence_order(result: EvaluationResult) -> list[str]:
-    """Every sequence some tracker was scored on, in the dataset's order: each tracker lists
-    its own in that order, so one tracker's sequences go in after their predecessor."""
-    order: list[str] = []
-    for name in result.ranking():
+def merge_orders(orders: list[list[str]]) -> list[str]:
+    """Every name of ``orders`` once, in their common order (the dataset's: each tracker lists
+    its sequences in it), a name one list lacks going in after its predecessor in another."""
+    merged: list[str] = []
+    for names in orders:
         at = 0
-        for seq in result.trackers[name].sequences:
-            if seq in order:
-                at = order.index(seq) + 1
+        for name in names:
+            if name in merged:
+                at = merged.index(name) + 1
             else:
-                order.insert(at, seq)
+                merged.insert(at, name)
                 at += 1
-    return order
+    return merged
 
 
 def sequence_table(result: EvaluationResult) -> dict[str, Any]:
@@ -319,7 +320,7 @@ def sequence_table(result: EvaluationResult) -> dict[str, Any]:
     names = {"success_auc": "AUC (%)", "precision": f"P@{thr}px (%)", "fps": "FPS"}
     shown = {"success_auc": _pct, "precision": _pct, "fps": _fps}
     rows = []
-    for seq in _sequence_order(result):
+    for seq in merge_orders([result.trackers[n].sequences for n in trackers]):
         values = {(n, k): scores[n].get(seq, {}).get(k, math.nan)
                   for n in trackers for k in columns}
         best = {k: max((v for (_, key), v in values.items() if key == k and math.isfinite(v)),

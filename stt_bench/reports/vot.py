@@ -2,9 +2,9 @@
 
 Reads ``<results>/<dataset>/<tracker>/vot-supervised/<seq>/<seq>_NNN.txt`` (the toolkit's own
 layout and text format), scores it with :mod:`stt_bench.vot_analysis` (checked against
-vot-toolkit 0.9.0), and writes a table, the EAO curve plot and an index.html. Differences to
-the best tracker (by EAO) in per-sequence accuracy and failures come with a paired bootstrap
-interval over sequences, as the OPE tables.
+vot-toolkit 0.9.0), and writes a table, a per-sequence table, the EAO curve plot and an
+index.html. Differences to the best tracker (by EAO) in per-sequence accuracy and failures
+come with a paired bootstrap interval over sequences, as the OPE tables.
 """
 
 from __future__ import annotations
@@ -25,7 +25,8 @@ from stt_bench.evaluation import bootstrap_difference
 from stt_bench.experiments import VotSupervised
 from stt_bench.results import ResultStore, atomic_write_text, fps_summary
 
-__all__ = ["VotEvaluation", "VotTracker", "evaluate_vot", "format_vot_table", "write_vot_report"]
+__all__ = ["VotEvaluation", "VotTracker", "evaluate_vot", "format_vot_sequence_table",
+           "format_vot_table", "vot_sequence_rows", "write_vot_report"]
 
 
 @dataclass
@@ -198,14 +199,76 @@ def format_vot_table(result: VotEvaluation, fmt: str = "md") -> str:
     return "\n".join(lines) + "\n"
 
 
+def vot_sequence_rows(result: VotEvaluation) -> tuple[list[str], list[tuple[str, list[
+        tuple[str, bool]]]]]:
+    """(trackers in EAO order, rows): per sequence, each tracker's accuracy (%) and failures
+    as (text, best); the highest accuracy and the fewest failures of a row are best."""
+    from stt_bench.reports.tables import merge_orders
+
+    names = result.ranking()
+    per = {n: dict(zip(result.trackers[n].sequences, result.trackers[n].per_sequence,
+                       strict=True)) for n in names}
+    rows = []
+    for seq in merge_orders([result.trackers[n].sequences for n in names]):
+        got = [per[n].get(seq) for n in names]
+        acc = [r.accuracy for r in got if r is not None and math.isfinite(r.accuracy)]
+        fail = [r.failures for r in got if r is not None and math.isfinite(r.failures)]
+        cells: list[tuple[str, bool]] = []
+        for r in got:
+            if r is None:
+                cells += [("–", False), ("–", False)]
+                continue
+            cells += [(f"{100 * r.accuracy:.1f}", bool(acc) and r.accuracy == max(acc)),
+                      (f"{r.failures:.2f}", bool(fail) and r.failures == min(fail))]
+        rows.append((seq, cells))
+    return names, rows
+
+
+SEQUENCE_HEADERS = ["Accuracy (%)", "Failures"]
+
+
+def format_vot_sequence_table(result: VotEvaluation) -> str:
+    """Markdown, rows = sequences, each tracker's accuracy and failures; each row's best (the
+    highest accuracy, the fewest failures) in bold."""
+    names, rows = vot_sequence_rows(result)
+    headers = ["Sequence"] + [f"{n} {h}" for n in names for h in SEQUENCE_HEADERS]
+    lines = [f"**Per-sequence scores: {caption(result)}**", "",
+             "| " + " | ".join(headers) + " |", "|---|" + "---:|" * (len(headers) - 1)]
+    lines += ["| " + " | ".join([seq] + [f"**{t}**" if best else t for t, best in cells]) + " |"
+              for seq, cells in rows]
+    lines += ["", "Failures: mean over the repetitions; the best of each row in bold; – = no "
+                  "score (missing or failed)."]
+    return "\n".join(lines) + "\n"
+
+
+def _vot_sequence_html(result: VotEvaluation) -> str:
+    e = html.escape
+    names, rows = vot_sequence_rows(result)
+    if not rows:
+        return ""
+    k = len(SEQUENCE_HEADERS)
+    groups = "".join(f'<th colspan="{k}">{e(n)}</th>' for n in names)
+    heads = "".join(f"<th>{e(h)}</th>" for h in SEQUENCE_HEADERS) * len(names)
+    body = "".join(f"<tr><td>{e(seq)}</td>" + "".join(
+        f"<td><strong>{e(t)}</strong></td>" if best else f"<td>{e(t)}</td>"
+        for t, best in cells) + "</tr>" for seq, cells in rows)
+    return (f"<details><summary>Per-sequence scores ({len(rows)} sequences; the best of each "
+            f'row in bold)</summary><table><thead><tr><th rowspan="2">Sequence</th>{groups}'
+            f"</tr><tr>{heads}</tr></thead><tbody>{body}</tbody></table></details>")
+
+
 def write_vot_report(result: VotEvaluation, out: Path, links: str = "") -> list[Path]:
-    """table.md/.csv/.json, the EAO curve (PNG, PDF) and index.html in ``out``."""
+    """table.md/.csv/.json, table_sequences.md, the EAO curve (PNG, PDF; redrawn only when
+    its data changed) and index.html in ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for ext in ("md", "csv", "json"):
         path = out / f"table.{ext}"
         atomic_write_text(path, format_vot_table(result, ext))
         written.append(path)
+    path = out / "table_sequences.md"  # table.json has them already
+    atomic_write_text(path, format_vot_sequence_table(result))
+    written.append(path)
     from stt_bench.reports.plots import eao_plot
 
     figures = eao_plot(result, out)
@@ -220,8 +283,9 @@ def write_vot_report(result: VotEvaluation, out: Path, links: str = "") -> list[
             f"report: {e(result.dataset)} (VOT supervised)</title></head><body>"
             f"<h1>stt-bench report: {e(result.dataset)} (VOT supervised)</h1>{links}"
             f"<p>{e(caption(result))}.</p><table><thead><tr>{head}</tr></thead><tbody>{rows}"
-            "</tbody></table><p>Tables: <a href='table.md'>md</a> · <a href='table.csv'>csv</a>"
-            f" · <a href='table.json'>json</a></p>{imgs}</body></html>\n")
+            f"</tbody></table>{_vot_sequence_html(result)}<p>Tables: <a href='table.md'>md</a>"
+            " · <a href='table.csv'>csv</a> · <a href='table.json'>json</a> · <a "
+            f"href='table_sequences.md'>per sequence</a></p>{imgs}</body></html>\n")
     index = out / "index.html"
     atomic_write_text(index, page)
     return [*written, index]
