@@ -21,6 +21,7 @@ inside whatever library asked, which a tracker may catch or crash on.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import signal
 import subprocess
@@ -62,8 +63,9 @@ MEMORY_POLL_S = 0.5
 #: so a leak is stopped before the kernel's OOM killer picks a victim (maybe the run itself)
 DEFAULT_MEMORY_SHARE = 0.8
 
-# The child's own start: the stt_bench it must import is the parent's, wherever it lives.
-_CHILD_CODE = ("import sys; sys.path.insert(0, sys.argv[2]); "
+# The child's own start, on the parent's sys.path (as multiprocessing's spawn does): the same
+# stt_bench, and module plugins wherever the parent found them.
+_CHILD_CODE = ("import json, sys; sys.path[:] = json.loads(sys.argv[2]); "
                "from stt_bench.watchdog import _child_main; _child_main(int(sys.argv[1]))")
 
 
@@ -131,8 +133,7 @@ def _child_main(fd: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
     warnings.simplefilter("ignore")  # the parent reported plugin problems already
     conn = Connection(fd)
-    path, plugins, threads, env_plugins, measure = conn.recv()
-    sys.path[:] = list(dict.fromkeys([*path, *sys.path]))  # module plugins the parent found
+    plugins, threads, env_plugins, measure = conn.recv()
     configure_threads(threads)
     from stt_bench.registry import Registry
 
@@ -161,11 +162,11 @@ class WatchedChild:
                  env_plugins: bool = True) -> None:
         self.threads, self.limits = int(threads), limits
         here, there = Pipe()
-        root = str(Path(__file__).resolve().parents[1])
         # subprocess, not multiprocessing: a Dask worker is a daemonic process, which
         # multiprocessing forbids to have children; and no fork after torch/OpenCV threads.
         self.proc = subprocess.Popen([sys.executable, "-c", _CHILD_CODE, str(there.fileno()),
-                                      root], pass_fds=[there.fileno()], stdin=subprocess.DEVNULL)
+                                      json.dumps(sys.path)], pass_fds=[there.fileno()],
+                                     stdin=subprocess.DEVNULL)
         there.close()
         self.conn: Connection | None = here
         self.ready_by = time.monotonic() + STARTUP_TIMEOUT
@@ -176,8 +177,7 @@ class WatchedChild:
         self.ready_mib: float | None = None  # its memory when it was ready
         self.next_memory = float("inf")
         with contextlib.suppress(OSError):
-            here.send((list(sys.path), list(plugins), self.threads, env_plugins,
-                       bool(limits.memory_mib)))
+            here.send((list(plugins), self.threads, env_plugins, bool(limits.memory_mib)))
 
     # --- state -------------------------------------------------------------------------------
 
