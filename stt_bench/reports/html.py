@@ -36,7 +36,7 @@ figure { margin: 1em 0; display: inline-block; vertical-align: top; }
 figure img { max-width: 100%; border: 1px solid #eee; }
 figcaption { font-size: 0.85em; color: #555; }
 details { margin: 1em 0; } summary { cursor: pointer; }
-th.group { text-align: center; } td strong { font-weight: 700; }
+th.group { text-align: center; } thead tr + tr th:first-child { text-align: right; }
 """
 
 _FIGURE_TITLES = {
