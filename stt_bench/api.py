@@ -210,9 +210,8 @@ def evaluate(results: str | Path | Mapping[str, Mapping[str, Any]] = "results",
     from stt_bench.experiments import OPE, VotSupervised
     from stt_bench.reports import evaluate_experiment, evaluate_results
 
-    registry = _registry(plugins)
     ds = select_dataset(dataset, root=root, split=split, sequences=sequences,
-                        registry=registry)
+                        registry=_registry(plugins) if isinstance(dataset, str) else None)
     exp = make_experiment(experiment, fps)
     names = list(trackers) if trackers else None
     if isinstance(exp, VotSupervised):
@@ -271,8 +270,9 @@ def report(results: str | Path = "results", dataset: str | Dataset = DEFAULT_DAT
     failed sequences or nothing was found)."""
     from stt_bench.reports import run_report
 
+    # a Dataset given as such needs no registry (loading every plugin costs ~0.15 s)
     ds = select_dataset(dataset, root=root, split=split, sequences=sequences,
-                        registry=_registry(plugins))
+                        registry=_registry(plugins) if isinstance(dataset, str) else None)
     return run_report(ds, Path(results), trackers=list(trackers) if trackers else None,
                       fmt=fmt, out=Path(out) if out is not None else None,
                       precision_threshold=precision_threshold, preset=preset, plots=plots,

@@ -401,6 +401,28 @@ def build_parser(commands: list[Any] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+#: The errors that are the user's to fix: one line, exit status 2, no traceback.
+_USER_ERRORS = (
+    ("stt_bench.api", "UsageError"), ("stt_bench.tracker", "ParameterError"),
+    ("stt_bench.tracker", "TrackerUnavailable"), ("stt_bench.registry", "RegistryError"),
+    ("stt_bench.datasets.base", "DatasetError"), ("stt_bench.results", "ResultFileError"),
+    ("stt_bench.runner", "RunError"), ("stt_bench.serve", "TraxMissing"),
+    ("stt_bench.dask_executor", "DaskExecutorError"),
+)
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    """The classes of :data:`_USER_ERRORS` whose modules are imported. Evaluated when an
+    exception is being matched: a class whose module was never imported cannot have been
+    raised, so ``report`` need not import the runner and Dask (~130 ms) just to name them."""
+    found: list[type[BaseException]] = [FileNotFoundError, NotADirectoryError]
+    for module, name in _USER_ERRORS:
+        loaded = sys.modules.get(module)
+        if loaded is not None:
+            found.append(getattr(loaded, name))
+    return tuple(found)
+
+
 def main(argv: list[str] | None = None) -> int:
     _install_warning_format()
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -414,19 +436,9 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    from stt_bench.dask_executor import DaskExecutorError
-    from stt_bench.datasets.base import DatasetError
-    from stt_bench.registry import RegistryError
-    from stt_bench.results import ResultFileError
-    from stt_bench.runner import RunError
-    from stt_bench.serve import TraxMissing
-    from stt_bench.tracker import ParameterError, TrackerUnavailable
-
     try:
         return int(args.func(args) or 0)
-    except (UsageError, ParameterError, RegistryError, DatasetError, ResultFileError,
-            RunError, TrackerUnavailable, TraxMissing, DaskExecutorError, FileNotFoundError,
-            NotADirectoryError) as exc:
+    except _user_errors() as exc:
         message = exc.args[0] if isinstance(exc, KeyError | LookupError) and exc.args else exc
         print(f"stt-bench: error: {message}", file=sys.stderr)
         return 2
