@@ -261,12 +261,15 @@ def report(results: str | Path = "results", dataset: str | Dataset = DEFAULT_DAT
            stream: TextIO | None = None, log: TextIO | None = None,
            plugins: Sequence[str] = (), qualitative_sequences: Sequence[str] | None = None,
            qualitative_frames: Sequence[int] | None = None,
-           qualitative_video: bool = False) -> int:
+           qualitative_video: bool = False, per_sequence: bool = False,
+           cache: bool = True) -> int:
     """Print the table of ``experiment`` in ``fmt``; with ``out``, write tables, plots and
     index.html for every experiment that has results, and the qualitative figure (the
     paper's Fig. 5) of ``qualitative_sequences`` at ``qualitative_frames`` (frame numbers as
     the images are numbered; default: where the trackers disagree most), with one mp4 per
-    sequence if ``qualitative_video``. Returns the exit status (0, or 1 when a tracker has
+    sequence if ``qualitative_video``. ``per_sequence`` prints the per-sequence table instead
+    of the summary; ``cache=False`` scores every result file afresh instead of reusing the
+    evaluation of unchanged files. Returns the exit status (0, or 1 when a tracker has
     failed sequences or nothing was found)."""
     from stt_bench.reports import run_report
 
@@ -282,7 +285,8 @@ def report(results: str | Path = "results", dataset: str | Dataset = DEFAULT_DAT
                                    if qualitative_sequences else None,
                                    "frames": list(qualitative_frames)
                                    if qualitative_frames else None,
-                                   "video": qualitative_video})
+                                   "video": qualitative_video},
+                      per_sequence=per_sequence, cache=cache)
 
 
 def track(source: Any, tracker: str | Tracker, init_box: Any = None, **kwargs: Any) -> Any:

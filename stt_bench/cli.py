@@ -148,6 +148,9 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     if args.qualitative and not args.out:
         raise UsageError("--qualitative draws into --out DIR (give one)")
+    if args.per_sequence and args.format == "csv":
+        raise UsageError("--per-sequence prints md, latex or json (for a CSV with a row per "
+                         "tracker and sequence, call stt_bench.evaluate)")
     try:
         frames = [int(f) for f in _names(args.qualitative_frames)]
     except ValueError:
@@ -159,7 +162,8 @@ def cmd_report(args: argparse.Namespace) -> int:
                       preset=args.preset, plots=not args.no_plots, plugins=args.plugin or [],
                       qualitative_sequences=_names(args.qualitative_sequences) or None,
                       qualitative_frames=frames or None,
-                      qualitative_video=args.qualitative_video)
+                      qualitative_video=args.qualitative_video,
+                      per_sequence=args.per_sequence, cache=not args.no_cache)
 
 
 def cmd_list(args: argparse.Namespace) -> int:
@@ -343,6 +347,13 @@ def build_parser(commands: list[Any] | None = None) -> argparse.ArgumentParser:
     rep.add_argument("--preset", default="otb", choices=["otb", "got10k", "pysot", "pytracking"],
                      help="metric rules (default otb: the MATLAB toolkit's)")
     rep.add_argument("--no-plots", action="store_true", help="tables only")
+    rep.add_argument("--per-sequence", action="store_true",
+                     help="print the per-sequence table (a row per sequence, each tracker's "
+                          "AUC, precision, FPS) instead of the summary (md, latex or json)")
+    rep.add_argument("--no-cache", action="store_true",
+                     help="read and score every result file again (by default a tracker whose "
+                          "files are unchanged since an earlier report is not re-read; "
+                          "STT_BENCH_EVAL_CACHE=off does the same)")
     rep.add_argument("--qualitative", action="store_true",
                      help="the paper's Fig. 5: chosen frames with every tracker's box, one PNG "
                           "grid (drawn with every --out report; this flag asks for it)")

@@ -147,3 +147,33 @@ def test_an_unwritable_cache_costs_nothing_but_speed(
     blocker.write_text("a file where the cache folder should be")
     monkeypatch.setenv("STT_BENCH_CACHE", str(blocker))
     _same(evaluate_results(ds, root)[0], evaluate_results(ds, root, cache=False)[0])
+
+
+def test_report_per_sequence_and_no_cache_on_the_command_line(
+        tmp_path: Path, results: tuple[Dataset, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`stt-bench report --per-sequence` prints a row per sequence; `--no-cache` stores
+    nothing; a second plain report is served from the cache with the same table."""
+    from stt_bench.cli import main
+
+    ds, root = results
+    data = tmp_path / "data"
+    for s in ds:
+        (data / s.name).mkdir(parents=True)
+        np.savetxt(data / s.name / "groundtruth_rect.txt", s.ground_truth, fmt="%d",
+                   delimiter=",")
+    base = ["report", "--dataset", "otb", "--root", str(data), "--results", str(root),
+            "--no-plots"]
+    assert main([*base, "--per-sequence", "--no-cache"]) == 0
+    table = capsys.readouterr().out
+    rows = [line for line in table.splitlines()
+            if line.startswith("| Seq") and "Sequence" not in line]
+    assert [r.split("|")[1].strip() for r in rows] == ["Seq0", "Seq1", "Seq2", "Seq3"]
+    assert not (tmp_path / "cache" / "evaluation").exists()
+    assert main(base) == 0
+    first = capsys.readouterr().out
+    assert len(list((tmp_path / "cache" / "evaluation").iterdir())) == 3  # 2 + significance
+    assert main(base) == 0
+    assert capsys.readouterr().out == first
+    assert main([*base, "--per-sequence", "--format", "csv"]) == 2  # one line, not a traceback
+    assert "md, latex or json" in capsys.readouterr().err

@@ -190,7 +190,8 @@ def run_report(dataset: Dataset, results_dir: Path, *, trackers: list[str] | Non
                fmt: str = "md", out: Path | None = None, precision_threshold: float | None = None,
                preset: str = "otb", plots: bool = True, stream: TextIO = sys.stdout,
                log: TextIO | None = None, experiment: Experiment | None = None,
-               qualitative: dict[str, Any] | None = None) -> int:
+               qualitative: dict[str, Any] | None = None, per_sequence: bool = False,
+               cache: bool = True) -> int:
     """Evaluate the results under ``results_dir`` for ``dataset`` and report them.
 
     Prints the table of ``experiment`` (default OPE) in ``fmt`` (only that, so any format can
@@ -200,14 +201,21 @@ def run_report(dataset: Dataset, results_dir: Path, *, trackers: list[str] | Non
     ``qualitative`` ({"sequences": [...], "frames": [...], "video": bool}) chooses what the
     qualitative figure (the paper's Fig. 5) shows; by default three sequences where the
     trackers disagree most, four frames each.
-    Warnings and the list of missing results go to ``log`` (default stderr).
-    Returns 0, or 1 when some tracker has failed sequences (or nothing was found).
+    ``per_sequence`` prints the per-sequence table (rows = sequences; md, latex or json)
+    instead of the summary. ``cache=False`` reads and scores every result file afresh (see
+    :func:`evaluate_results`). Warnings and the list of missing results go to ``log``
+    (default stderr). Returns 0, or 1 when some tracker has failed sequences (or nothing was
+    found).
     """
     log = sys.stderr if log is None else log
     if fmt not in FORMATS:
         raise ValueError(f"unknown format {fmt!r} (choose one of: {', '.join(FORMATS)})")
-    from stt_bench.reports.tables import format_table
+    from stt_bench.reports.tables import format_sequence_table, format_table
 
+    if per_sequence and fmt == "csv":
+        raise ValueError("the per-sequence table comes in md, latex or json (for a CSV, "
+                         "stt_bench.evaluate gives one row per tracker and sequence)")
+    table = format_sequence_table if per_sequence else format_table
     exp = experiment if experiment is not None else OPE()
 
     def write_out(**ope: Any) -> None:  # every experiment's pages, when --out is given
@@ -239,13 +247,13 @@ def run_report(dataset: Dataset, results_dir: Path, *, trackers: list[str] | Non
                   f"{exp.folder}/<seq>/<seq>_001.txt)", file=log)
             return 1
         _log_result(result, dataset, log)
-        stream.write(format_table(result, fmt))
+        stream.write(table(result, fmt))
         write_out()
         return 1 if any(t.failed for t in result.trackers.values()) else 0
 
     result, found, notes = evaluate_results(dataset, results_dir, trackers=trackers,
                                             precision_threshold=precision_threshold,
-                                            preset=preset)
+                                            preset=preset, cache=cache)
     if not found:
         others = [e for e in experiments_found(dataset, results_dir) if not isinstance(e, OPE)]
         if others:
@@ -263,7 +271,7 @@ def run_report(dataset: Dataset, results_dir: Path, *, trackers: list[str] | Non
               f"pytracking and OTB .mat layouts){hint}", file=log)
         return 1
     _log_result(result, dataset, log)
-    stream.write(format_table(result, fmt))
+    stream.write(table(result, fmt))
     write_out(ope=(result, found))
     failed = any(t.failed for t in result.trackers.values())
     return 1 if failed else 0
