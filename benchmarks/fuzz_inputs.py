@@ -29,7 +29,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=0.0, help="stop after this long (0: no)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
-    kinds = [k for k in KINDS if not (k == "unreadable" and IS_ROOT)]
+    kinds = list(KINDS)  # as root, the unreadable case runs in a child without root's rights
     rs = readers()
     counts: dict[str, Counter[str]] = {r.name: Counter() for r in rs}
     others: dict[tuple[str, str], tuple[str, int]] = {}
@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     took = time.perf_counter() - start
     width = max(len(r.name) for r in rs)
     print(f"{done} cases per reader, {len(kinds)} mutation kinds, {took:.0f} s"
-          + (" (running as root: the unreadable-file case skipped)" if IS_ROOT else ""))
+          + (" (as root: the unreadable case read without CAP_DAC_OVERRIDE)" if IS_ROOT else ""))
     print(f"| {'reader':<{width}} | " + " | ".join(OUTCOMES) + " |")
     print(f"|{'-' * (width + 2)}|" + "|".join("-" * (len(o) + 2) for o in OUTCOMES) + "|")
     for r in rs:

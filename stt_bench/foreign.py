@@ -339,6 +339,8 @@ def _read_mat(path: Path) -> tuple[np.ndarray, float, int | None]:
                               "(pip install 'stt-bench[mat]')") from None
     try:
         mat = scipy.io.loadmat(str(path), squeeze_me=True, struct_as_record=False)
+    except OSError as exc:  # missing, unreadable, a folder
+        raise ResultFileError(f"{path}: cannot read ({exc.strerror or exc})") from None
     except Exception as exc:  # scipy raises several types for corrupt files
         raise ResultFileError(f"{path}: not a readable MATLAB file ({exc})") from None
     fps, start = math.nan, None

@@ -485,7 +485,7 @@ def _read_lines(path: str | os.PathLike) -> list[str]:
     try:
         data = Path(path).read_bytes()
     except OSError as exc:
-        raise ResultFileError(f"{path}: cannot read: {exc}") from exc
+        raise ResultFileError(f"{path}: cannot read ({exc.strerror or exc})") from exc
     if data[:2] == b"\x01\x00":
         raise ResultFileError(f"{path}: vot-toolkit's binary trajectory format is not supported")
     try:

@@ -39,17 +39,16 @@ def test_valid_sample_loads(reader, tmp_path: Path) -> None:
 def test_mutated_file_loads_or_fails_clearly(reader, kind: str, seed: int) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         outcome, detail = run_one(Path(tmp), reader, kind, seed)
-    if reader.isolate and detail.startswith("crash"):
-        return  # scipy's loadmat segfaults on some corrupt files: see the xfail test below
     assert outcome != OTHER, f"{reader.name}, {kind} seed {seed}: {detail}"
 
 
-@pytest.mark.xfail(reason="scipy.io.loadmat (1.17) segfaults on some corrupt v5 files, in "
-                   "its C reader (cf. scipy PR 25349); not catchable in stt_bench", strict=False)
-def test_corrupt_mat_file_does_not_crash(tmp_path: Path) -> None:
+def test_a_mat_file_that_crashes_scipy_is_one_clear_error(tmp_path: Path) -> None:
+    """scipy.io.loadmat (1.17) segfaults on this corrupt v5 file (found by the fuzzing); the
+    report reads .mat files in a reader process, so the crash is one line naming the file."""
     mat = next(r for r in READERS if r.filename.endswith(".mat"))
-    outcome, detail = run_one(tmp_path, mat, "columns", 5)  # found by the fuzzing
-    assert not detail.startswith("crash"), detail
+    outcome, detail = run_one(tmp_path, mat, "columns", 5)
+    assert outcome == CLEAR, detail
+    assert "seq_kcf.mat" in detail and "crashed" in detail, detail
 
 
 @pytest.mark.parametrize("kind", FS_KINDS)
@@ -57,6 +56,9 @@ def test_corrupt_mat_file_does_not_crash(tmp_path: Path) -> None:
 def test_file_system_trouble_fails_clearly(reader, kind: str, tmp_path: Path) -> None:
     outcome, detail = run_one(tmp_path, reader, kind, 0)
     assert outcome != OTHER, f"{reader.name}, {kind}: {detail}"
+    if outcome == CLEAR:  # one line that names the file once, in words (no "[Errno 13]")
+        assert "[Errno" not in detail, detail
+        assert detail.count(reader.filename.rsplit("/", 1)[-1]) == 1, detail
     if kind == "unreadable":  # never loaded: the one line names the file and why
         assert outcome == CLEAR and "Permission denied" in detail, detail
         assert reader.filename.rsplit("/", 1)[-1] in detail

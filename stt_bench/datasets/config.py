@@ -155,6 +155,9 @@ def load_config(path: Path | None = None) -> dict[str, DatasetEntry]:
     """
     explicit = path is not None or bool(os.environ.get(CONFIG_ENV))
     path = Path(path).expanduser() if path is not None else config_path()
+    if not path.is_file() and os.path.lexists(path):  # a folder, a broken or looping link
+        kind = "a folder" if path.is_dir() else "a link to nothing readable"
+        raise DatasetError(f"{path}: expected the dataset config (a TOML file), found {kind}")
     if not path.is_file():
         if explicit:
             raise DatasetError(f"{path}: dataset config file does not exist"
@@ -168,7 +171,8 @@ def load_config(path: Path | None = None) -> dict[str, DatasetEntry]:
     except (RecursionError, ValueError) as exc:  # tomllib's int() of a 5000-digit integer
         raise DatasetError(f"{path}: invalid TOML: {str(exc).splitlines()[0]}") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise DatasetError(f"{path}: cannot read the dataset config ({exc})") from None
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+        raise DatasetError(f"{path}: cannot read the dataset config ({why})") from None
     return {name: _entry(path, name, table) for name, table in data.items()}
 
 

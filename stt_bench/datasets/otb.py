@@ -103,6 +103,8 @@ def _read_cfg_json(path: Path) -> _Cfg:
     """The OTB python port's per-sequence cfg.json (startFrame, endFrame, attributes)."""
     try:
         data = json.loads(read_text(path))
+    except DatasetError:
+        raise  # unreadable or not UTF-8: read_text's line already names the file
     except json.JSONDecodeError as exc:
         raise DatasetError(f"{path}:{exc.lineno}: not valid JSON ({exc.msg}); expected the "
                            "OTB python port's cfg.json") from None
