@@ -78,7 +78,7 @@ def test_report_warns_when_fps_came_from_concurrent_jobs(toy_root: Path, tmp_pat
     assert proc.returncode == 2 and "--timing serial on this machine is --jobs 1" in proc.stderr
 
 
-def test_help_and_report_never_import_torch(toy_root: Path, tmp_path: Path) -> None:
+def test_help_and_report_never_import_torch_or_the_runner(toy_root: Path, tmp_path: Path) -> None:
     import subprocess
     import sys
 
@@ -87,10 +87,12 @@ def test_help_and_report_never_import_torch(toy_root: Path, tmp_path: Path) -> N
             "for argv in (['--help'], ['report', '--dataset', 'toy', '--root', sys.argv[1],"
             " '--results', sys.argv[2], '--plugin', sys.argv[3]]):\n"
             "    try:\n        main(argv)\n    except SystemExit:\n        pass\n"
-            "print('torch' in sys.modules)")
+            "print(sorted(m for m in ('torch', 'stt_bench.runner', 'stt_bench.dask_executor',"
+            " 'dask', 'matplotlib.pyplot') if m in sys.modules))")
     proc = subprocess.run([sys.executable, "-c", code, str(toy_root), str(tmp_path),
                            str(TOY_PLUGIN)], capture_output=True, text=True, timeout=120)
-    assert proc.stdout.strip().splitlines()[-1] == "False", proc.stdout + proc.stderr
+    # nor the runner, Dask or pyplot: a report reads files and prints a table
+    assert proc.stdout.strip().splitlines()[-1] == "[]", proc.stdout + proc.stderr
 
 
 @pytest.mark.parametrize(("how", "jobs"), [("hang", 1), ("exit", 1), ("hang", 2)])
