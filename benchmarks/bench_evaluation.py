@@ -15,7 +15,7 @@ Writes synthetic result files (got10k layout: ``<tracker>/<seq>.txt`` comma %.3f
    got10k imports (it needs ``six``), otherwise the same loop built from got10k's own
    ``rect_iou`` / ``center_error`` and ``np.loadtxt`` (what ``report`` does per sequence);
 4. with ``--cli``, ``stt-bench report`` itself (a fresh process: imports, dataset, table),
-   cold and warm, against the same got10k figure.
+   cold, repeated and ``--no-cache``, against got10k's report in a fresh process too.
 
 Prints the times and the ratios got10k / stt-bench, and checks the got10k-preset AUCs agree
 (cold and warm give the same result, checked too).
@@ -184,7 +184,42 @@ def cli_report(tmp: Path, ds: Dataset, args: argparse.Namespace) -> float:
         times.append(time.perf_counter() - t0)
         print(f"stt-bench report (CLI, {'cold' if i == 0 else 'repeated'}):"
               f"{'':26s}{times[-1]:8.3f} s")
+    t0 = time.perf_counter()
+    subprocess.run([*cmd, "--no-cache"], check=True, capture_output=True)
+    print(f"stt-bench report (CLI, --no-cache):{'':24s}{time.perf_counter() - t0:8.3f} s")
+    theirs = []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", GOT10K_PROCESS, str(data), str(tmp / "OTB2015")],
+                       check=True, capture_output=True)
+        theirs.append(time.perf_counter() - t0)
+    print(f"got10k ExperimentOTB.report in a fresh process (imports, GT read):"
+          f"{min(theirs):8.3f} s")
+    print(f"ratio got10k / stt-bench report, both fresh processes: "
+          f"{min(theirs) / min(times[1:]):.1f}x repeated, {min(theirs) / times[0]:.1f}x cold")
     return min(times[1:])
+
+
+#: got10k's report as a user runs it: a fresh process, its imports, the GT read from the
+#: OTB folders (what its OTB dataset class does), plotting off
+GOT10K_PROCESS = """
+import os, sys, tempfile
+import numpy as np
+from got10k.experiments.otb import ExperimentOTB
+data, res = sys.argv[1], sys.argv[2]
+names = sorted(os.listdir(data))
+class Seqs:
+    seq_names = names
+    def __len__(self): return len(names)
+    def __iter__(self):
+        return iter([([], np.loadtxt(os.path.join(data, n, 'groundtruth_rect.txt'),
+                                     delimiter=',')) for n in names])
+exp = ExperimentOTB.__new__(ExperimentOTB)
+exp.dataset, exp.nbins_iou, exp.nbins_ce = Seqs(), 21, 51
+exp.result_dir, exp.report_dir = res, tempfile.mkdtemp()
+exp.plot_curves = lambda names: None
+exp.report(sorted(os.listdir(res)))
+"""
 
 if __name__ == "__main__":
     main()
