@@ -39,13 +39,20 @@ def _dataset(tmp_path: Path, with_images: bool) -> Dataset:
                    subsets={"pair": ["S0", "S1"]})
 
 
-def test_report_writes_every_plot_as_png_and_pdf(tmp_path: Path) -> None:
+def _two_trackers(tmp_path: Path, dy: float) -> tuple[Dataset, ResultStore]:
+    """The toy dataset with images, and results of A (the ground truth shifted by ``dy``
+    down) and B (also 2 px right)."""
     ds = _dataset(tmp_path, with_images=True)
     store = ResultStore(tmp_path / "results")
     for k, name in enumerate(("A", "B")):
         for s in ds:
-            store.write_sequence("toy", name, s.name, s.ground_truth + [2.0 * k, 1, 0, 0],
+            store.write_sequence("toy", name, s.name, s.ground_truth + [2.0 * k, dy, 0, 0],
                                  np.full(len(s), 0.01))
+    return ds, store
+
+
+def test_report_writes_every_plot_as_png_and_pdf(tmp_path: Path) -> None:
+    ds, store = _two_trackers(tmp_path, dy=1.0)
     out = tmp_path / "report"
     assert run_report(ds, store.root, out=out, stream=io.StringIO(), log=io.StringIO()) == 0
     for stem in ("success", "precision", "attributes_success", "attributes_precision",
@@ -125,12 +132,7 @@ def _stats(out: Path) -> dict[str, tuple[int, int]]:
 def test_a_second_report_redraws_only_the_figures_whose_data_changed(tmp_path: Path) -> None:
     import os
 
-    ds = _dataset(tmp_path, with_images=True)
-    store = ResultStore(tmp_path / "results")
-    for k, name in enumerate(("A", "B")):
-        for s in ds:
-            store.write_sequence("toy", name, s.name, s.ground_truth + [2.0 * k, 0, 0, 0],
-                                 np.full(len(s), 0.01))
+    ds, store = _two_trackers(tmp_path, dy=0.0)
     out = tmp_path / "report"
 
     def report() -> dict[str, tuple[int, int]]:

@@ -11,7 +11,6 @@ import hashlib
 import json
 import os
 import shutil
-import sys
 import uuid
 from pathlib import Path
 
@@ -32,6 +31,7 @@ from stt_synth.store import (
     FrameSink,
     SequenceJob,
     cache_root,
+    ensure_generated,
     generate_into,
     source_digest,
     verify_manifest,
@@ -114,14 +114,7 @@ def ensure_preset(preset: str | Preset, progress: bool = True) -> Path:
     rendered again; it is never used.
     """
     p = _resolve(preset)
-    final = preset_cache_dir(p)
-    if final.is_dir():
-        problem = verify_manifest(final)
-        if problem is None:
-            return final
-        print(f"stt-bench: regenerating {p.name}: {problem}", file=sys.stderr)
-        shutil.rmtree(final, ignore_errors=True)
-    return generate_into(lambda d: write_preset(p, d, progress), final)
+    return ensure_generated(lambda d: write_preset(p, d, progress), preset_cache_dir(p), p.name)
 
 
 def generate_preset(name: str | Preset, out: Path, progress: bool = True) -> Path:

@@ -25,10 +25,9 @@ from stt_bench.datasets.base import Dataset, DatasetError
 from stt_synth.store import (
     SequenceJob,
     cache_root,
-    generate_into,
+    ensure_generated,
     load_generated,
     source_digest,
-    verify_manifest,
     write_dataset,
 )
 
@@ -265,18 +264,9 @@ def write_stills(config: StillsConfig, out: Path, progress: bool = True) -> Path
 
 def ensure_stills(config: StillsConfig | None = None, progress: bool = True) -> Path:
     """The cached folder for ``config`` (default: 300 x 20 frames at 480x360), made if needed."""
-    import shutil
-    import sys
-
     config = config or StillsConfig()
     final = cache_root() / "synthetic" / f"stt-stills-{stills_key(config)}"
-    if final.is_dir():
-        problem = verify_manifest(final)
-        if problem is None:
-            return final
-        print(f"stt-bench: regenerating stt-stills: {problem}", file=sys.stderr)
-        shutil.rmtree(final, ignore_errors=True)
-    return generate_into(lambda d: write_stills(config, d, progress), final)
+    return ensure_generated(lambda d: write_stills(config, d, progress), final, "stt-stills")
 
 
 def load_stills(config: StillsConfig | None = None, root: Path | None = None,

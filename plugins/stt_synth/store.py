@@ -278,6 +278,18 @@ def load_generated(root: Path, full_check: bool = False) -> Dataset:
                    root=root, description=info.get("description", ""))
 
 
+def ensure_generated(write: Callable[[Path], Path], final: Path, name: str) -> Path:
+    """``final`` when it holds a verified copy, else a fresh one written by ``write``
+    (a damaged copy is named on stderr and replaced)."""
+    if final.is_dir():
+        problem = verify_manifest(final)
+        if problem is None:
+            return final
+        print(f"stt-bench: regenerating {name}: {problem}", file=sys.stderr)
+        shutil.rmtree(final, ignore_errors=True)
+    return generate_into(write, final)
+
+
 def generate_into(write: Callable[[Path], Path], final: Path) -> Path:
     """Run ``write(tmp)`` on a private sibling folder, then rename it into place in one step."""
     final.parent.mkdir(parents=True, exist_ok=True)
