@@ -3,19 +3,21 @@
 Public API (small and stable): :func:`run`, :func:`evaluate` (a DataFrame), :func:`report`,
 :func:`load_tracker`, :func:`load_dataset`, :func:`track` (all in :mod:`stt_bench.api`, which
 the CLI calls),
-and for plugins :class:`Tracker`, :class:`TrackerSpec`, :class:`DatasetSpec`, :data:`hookimpl`.
+and for plugins :class:`Tracker`, :class:`TrackerSpec`, :class:`DatasetSpec`, :class:`CommandSpec`,
+:data:`hookimpl`.
 """
 
 from __future__ import annotations
 
 from stt_bench.api import evaluate, load_dataset, load_tracker, report, run, track
 from stt_bench.datasets.base import Dataset, DatasetError, DatasetSpec, Sequence
-from stt_bench.hookspecs import hookimpl
+from stt_bench.hookspecs import CommandSpec, hookimpl
 from stt_bench.tracker import NoParams, ParameterError, Tracker, TrackerSpec, TrackerUnavailable
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "CommandSpec",
     "Dataset",
     "DatasetError",
     "DatasetSpec",

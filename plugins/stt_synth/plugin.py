@@ -9,7 +9,6 @@ from pathlib import Path
 
 import stt_bench
 from stt_bench.datasets.base import Dataset, DatasetSpec
-from stt_bench.hookspecs import CommandSpec
 
 PRESET_NAMES = ("stt-synth", "stt-synth-full", "stt-stills")
 
@@ -72,8 +71,8 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 @stt_bench.hookimpl
-def stt_bench_cli_commands() -> list[CommandSpec]:
-    return [CommandSpec(
+def stt_bench_cli_commands() -> list[stt_bench.CommandSpec]:
+    return [stt_bench.CommandSpec(
         name="generate", help="write a synthetic preset in STT layout",
         description="Write a synthetic preset (the files the cache holds, with their sha256 "
                     "manifest) in STT layout to --out, for other toolkits or another machine; "
