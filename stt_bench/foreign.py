@@ -220,12 +220,15 @@ class _MatReader:
         if hasattr(os, "register_at_fork"):  # a forked process starts its own reader
             os.register_at_fork(after_in_child=self._forget)
 
+    def _close_pipes(self) -> None:
+        for fd in (self.to_child, self.from_child):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
     def _forget(self) -> None:
         """In a fork of this process: the reader is the parent's child, not ours."""
         if self.pid:
-            for fd in (self.to_child, self.from_child):
-                with contextlib.suppress(OSError):
-                    os.close(fd)
+            self._close_pipes()
         self.pid = 0
 
     def _start(self) -> None:
@@ -245,9 +248,7 @@ class _MatReader:
 
     def stop(self) -> None:
         if self.pid:
-            for fd in (self.to_child, self.from_child):
-                with contextlib.suppress(OSError):
-                    os.close(fd)
+            self._close_pipes()
             with contextlib.suppress(ChildProcessError):
                 os.waitpid(self.pid, 0)
             self.pid = 0
@@ -267,9 +268,7 @@ class _MatReader:
         if answer is None:  # the child died on this file
             _, status = os.waitpid(self.pid, 0)
             self.pid = 0
-            for fd in (self.to_child, self.from_child):
-                with contextlib.suppress(OSError):
-                    os.close(fd)
+            self._close_pipes()
             why = (f"signal {os.WTERMSIG(status)}" if os.WIFSIGNALED(status)
                    else f"exit status {os.waitstatus_to_exitcode(status)}")
             raise ResultFileError(f"{path}: the MATLAB reader (scipy) crashed on this file "
