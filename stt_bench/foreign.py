@@ -34,6 +34,7 @@ __all__ = [
     "LazyBoxes",
     "TrackerResults",
     "find_results",
+    "load_or_leave_out",
     "load_results",
     "read_mat_result",
 ]
@@ -501,16 +502,26 @@ def find_results(dataset: Dataset, results_dir: Path, trackers: list[str] | None
                              f"dataset {dataset.name!r} (found: {have})")
         found = {t: found[t] for t in trackers}
     if load:
-        for name, tr in list(found.items()):
-            try:
-                load_results(tr, dataset)
-            except ResultFileError as exc:
-                if trackers:
-                    raise
-                del found[name]
-                if skipped is not None:
-                    skipped.append(f"tracker {name!r} left out: {exc}")
+        for name in list(found):
+            load_or_leave_out(found, name, dataset, strict=bool(trackers), skipped=skipped)
     return found
+
+
+def load_or_leave_out(found: dict[str, TrackerResults], name: str, dataset: Dataset, *,
+                      strict: bool, skipped: list[str] | None = None) -> bool:
+    """:func:`load_results` of ``found[name]``; True when it loaded. An unreadable tracker
+    (e.g. an affine-type OTB .mat) raises when ``strict`` (the user named it), else it is
+    removed from ``found`` and the reason, naming the file, appended to ``skipped``."""
+    try:
+        load_results(found[name], dataset)
+    except ResultFileError as exc:
+        if strict:
+            raise
+        del found[name]
+        if skipped is not None:
+            skipped.append(f"tracker {name!r} left out: {exc}")
+        return False
+    return True
 
 
 def load_results(tr: TrackerResults, dataset: Dataset) -> None:

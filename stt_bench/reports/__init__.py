@@ -25,7 +25,7 @@ from stt_bench.evaluation import (
     padding_rule,
 )
 from stt_bench.experiments import OPE, Experiment, Realtime, VotSupervised, make_experiment
-from stt_bench.foreign import LazyBoxes, TrackerResults, find_results, load_results
+from stt_bench.foreign import LazyBoxes, TrackerResults, find_results, load_or_leave_out
 from stt_bench.results import ResultFileError, ResultStore, atomic_write_text
 
 __all__ = ["evaluate_experiment", "evaluate_results", "experiments_found", "run_report"]
@@ -78,14 +78,9 @@ def evaluate_results(dataset: Dataset, results_dir: Path, *, trackers: list[str]
             evaluated[name], per_tracker[name], tr.fps = hit
             tr.boxes = LazyBoxes(tr, dataset)
             continue
-        try:
-            load_results(tr, dataset)
-        except ResultFileError as exc:
-            if trackers:
-                raise
-            del found[name]  # unreadable (e.g. an affine-type OTB .mat): the rest go on
-            del keys[name]
-            skipped.append(f"tracker {name!r} left out: {exc}")
+        if not load_or_leave_out(found, name, dataset, strict=bool(trackers),
+                                 skipped=skipped):
+            del keys[name]  # unreadable: the rest go on
             continue
         per_tracker[name] = _check_lengths(dataset, tr, preset)
         with warnings.catch_warnings():
