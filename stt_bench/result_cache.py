@@ -107,9 +107,8 @@ class EvaluationCache:
     def _path(self, key: str) -> Path:
         return self.directory / f"{key}.pkl"
 
-    def get(self, key: str | None) -> tuple[TrackerEvaluation, list[str], dict[str, float]
-                                            ] | None:
-        """(evaluation, notes, fps per sequence) stored under ``key``, or None."""
+    def _read(self, key: str | None, size: int) -> tuple | None:
+        """The stored tuple of ``size`` items under ``key`` in this FORMAT, or None."""
         if key is None:
             return None
         path = self._path(key)
@@ -118,11 +117,18 @@ class EvaluationCache:
                 stored: Any = pickle.load(f)
         except Exception:  # missing, truncated, or written by another version: a miss
             return None
-        if not (isinstance(stored, tuple) and len(stored) == 4 and stored[0] == FORMAT
-                and isinstance(stored[1], TrackerEvaluation)):
+        if not (isinstance(stored, tuple) and len(stored) == size and stored[0] == FORMAT):
             return None
         with contextlib.suppress(OSError):
             os.utime(path)  # least recently used goes first when pruning
+        return stored
+
+    def get(self, key: str | None) -> tuple[TrackerEvaluation, list[str], dict[str, float]
+                                            ] | None:
+        """(evaluation, notes, fps per sequence) stored under ``key``, or None."""
+        stored = self._read(key, 4)
+        if stored is None or not isinstance(stored[1], TrackerEvaluation):
+            return None
         return stored[1], list(stored[2]), dict(stored[3])
 
     def put(self, key: str | None, evaluation: TrackerEvaluation, notes: list[str],
@@ -156,15 +162,8 @@ class EvaluationCache:
 
     def get_object(self, key: str | None) -> Any:
         """Any other object stored with :meth:`put_object` (None on a miss)."""
-        if key is None:
-            return None
-        try:
-            with open(self._path(key), "rb") as f:
-                stored = pickle.load(f)
-        except Exception:  # missing, truncated, or written by another version: a miss
-            return None
-        return stored[1] if isinstance(stored, tuple) and len(stored) == 2 \
-            and stored[0] == FORMAT else None
+        stored = self._read(key, 2)
+        return None if stored is None else stored[1]
 
     def put_object(self, key: str | None, value: Any) -> None:
         self._write(key, (FORMAT, value))
