@@ -85,6 +85,24 @@ def test_fc_only_training_keeps_conv(tmp_path: Path) -> None:
     assert not torch.allclose(trained["fc4.0.weight"], start["fc4.0.weight"], atol=1e-5)
 
 
+def test_l2sp_keeps_the_shared_layers_near_their_start(tmp_path: Path) -> None:
+    from stt_mdnet.train import train
+
+    def moved(l2sp: float) -> float:
+        out = tmp_path / f"l2sp{l2sp}.pt"
+        train(dataset=_dataset(2, 3), out=out,
+              params=_params(pre_ft_layers="fc", pre_lr=1e-2, pre_seqbatch=1, pre_l2sp=l2sp),
+              seed=0, epochs=4, resume=False, progress=False)
+        return float((load_shared(out)["fc4.0.weight"] - random_shared(0)["fc4.0.weight"])
+                     .norm())
+
+    free, pulled = moved(0.0), moved(50.0)
+    # the same seed and batches: only the pull differs, and it holds fc4 much closer
+    assert 0 < pulled < 0.5 * free
+    with pytest.raises(ValueError, match="pre_l2sp must be >= 0"):
+        _params(pre_l2sp=-1.0)
+
+
 def test_training_on_the_imagenet_backbone_learns_fc_only(tmp_path: Path) -> None:
     from stt_mdnet.train import train
     from stt_mdnet.weights import WeightsError, build_network

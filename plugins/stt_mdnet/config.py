@@ -235,6 +235,10 @@ class MDNetParams:
     pre_scale_neg: float = 1.2
     pre_aspect: float = 1.1
     pre_lr: float = 1e-4
+    #: L2-SP strength (Li et al., ICML 2018): each step adds pre_l2sp * (w - w_start) to the
+    #: gradient of the shared layers, so training stays near the untrained head that tracks
+    #: well on real video (0 = plain weight decay only)
+    pre_l2sp: float = 0.0
     pre_seqbatch: int = 50
     pre_n_cycles: int = 1000
     #: train conv1-3 too ("conv,fc"); "fc" keeps the conv layers at their initial values
@@ -261,6 +265,8 @@ class MDNetParams:
             raise ValueError(f"loss must be 'focal' or 'ce', got {self.loss!r}")
         if self.backbone not in ("mobilenetv2", "vggm"):
             raise ValueError(f"backbone must be 'mobilenetv2' or 'vggm', got {self.backbone!r}")
+        if self.pre_l2sp < 0:
+            raise ValueError(f"pre_l2sp must be >= 0 (0 = off), got {self.pre_l2sp}")
         if self.n_samples < self.top_k or self.top_k < 1:
             raise ValueError(f"need 1 <= top_k <= n_samples, got {self.top_k}, {self.n_samples}")
 

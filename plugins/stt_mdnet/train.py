@@ -6,7 +6,8 @@ mini-batch from domain k mod D: ``pre_batch_frames`` frames, ``pre_batch_pos`` p
 RT's scale jitter), adaptive RoIAlign, the classification loss (focal or CE) on the domain's
 branch plus ``inst_alpha`` x the instance loss over up to ``inst_max_domains`` branches.
 Gradients are summed over ``pre_seqbatch`` domains, clipped at ``grad_clip``, then one SGD step
-(lr ``pre_lr``, momentum, weight decay on every parameter).
+(lr ``pre_lr``, momentum, weight decay on every parameter; ``pre_l2sp`` > 0 adds a pull of the
+shared layers towards their starting values, L2-SP).
 
 Files written beside ``out`` (``X.pt``): ``X.pt`` (conv1-fc5, fp16, official key layout),
 ``X.ckpt`` (everything needed to resume: all branches, momentum, rng states, counters),
@@ -85,8 +86,14 @@ class _Trainer:
         for block in self.net.conv_modules():
             for t in block.parameters():
                 t.requires_grad_(self.train_conv)
-        self.params = [t for t in self.net.parameters() if t.requires_grad]
+        named = [(n, t) for n, t in self.net.named_parameters() if t.requires_grad]
+        self.params = [t for _, t in named]
         self.momentum = [torch.zeros_like(t) for t in self.params]
+        # L2-SP (Li et al., ICML 2018): the shared layers' starting values, which
+        # pre_l2sp pulls them back towards; None for the per-domain fc6 branches. Taken
+        # before any resume, so it is always the untrained head the tracker would start from.
+        shared = set(self.net.shared_shapes())
+        self.start = [t.detach().clone() if n in shared else None for n, t in named]
         self.rng = np.random.default_rng(seed)
         self.perms: dict[int, list[int]] = {}
         self.k = 0
@@ -192,10 +199,12 @@ class _Trainer:
         p = self.p
         torch.nn.utils.clip_grad_norm_(self.params, p.grad_clip)
         with torch.no_grad():
-            for t, buf in zip(self.params, self.momentum, strict=True):
+            for t, buf, t0 in zip(self.params, self.momentum, self.start, strict=True):
                 if t.grad is None:
                     continue
                 g = t.grad.add(t, alpha=p.w_decay)
+                if p.pre_l2sp > 0 and t0 is not None:
+                    g.add_(t - t0, alpha=p.pre_l2sp)
                 buf.mul_(p.momentum).add_(g)
                 t.add_(buf, alpha=-p.pre_lr)
                 t.grad = None
