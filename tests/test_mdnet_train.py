@@ -145,7 +145,7 @@ def test_train_evaluates_against_random_control(tmp_path: Path) -> None:
     # the OTB folder is also an extra training domain (NAME:ROOT), as a user's data would be
     params = _params(pre_eval_root=str(tmp_path / "otb"), pre_eval_every_s=1e9,
                      maxiter_init=3, n_neg_init=300, n_bbreg=50, maxiter_update=2,
-                     pre_extra_datasets=f"otb:{tmp_path / 'otb'}")
+                     pre_extra_datasets=f"otb:{tmp_path / 'otb'}", pre_eval_seeds="3-4")
     train(dataset=_dataset(2, 3), out=out, params=params, seed=0, epochs=1, resume=False,
           progress=False)
     import json
@@ -156,3 +156,19 @@ def test_train_evaluates_against_random_control(tmp_path: Path) -> None:
     assert rows[0] == "elapsed_s,iteration,auc,control_auc"
     assert len(rows) == 1 + 3  # control, start, final
     assert out.with_suffix(".best.pt").exists() and out.with_suffix(".eval.png").exists()
+    # one row per (checkpoint, sequence, seed), for paired comparisons afterwards; each
+    # evaluated checkpoint is kept beside the weights (k = domain iterations so far)
+    runs = out.with_suffix(".eval_runs.csv").read_text().splitlines()
+    assert runs[0] == "elapsed_s,iteration,weights,sequence,seed,auc"
+    assert [r.split(",")[2:5] for r in runs[1:3]] == [["control", "Toy", "3"],
+                                                       ["control", "Toy", "4"]]
+    assert len(runs) == 1 + 3 * 2
+    assert (tmp_path / "ev.k0.pt").exists() and (tmp_path / "ev.k3.pt").exists()
+
+
+def test_eval_seeds_are_checked_when_the_params_are_made() -> None:
+    from stt_mdnet.config import parse_seeds
+
+    assert parse_seeds("100-102") == [100, 101, 102] and parse_seeds("1,5") == [1, 5]
+    with pytest.raises(ValueError, match="pre_eval_seeds: expected seeds like"):
+        _params(pre_eval_seeds="1-x")

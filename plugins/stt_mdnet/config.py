@@ -61,6 +61,20 @@ PROFILES: dict[str, dict[str, Any]] = {
 }
 
 
+def parse_seeds(text: str) -> list[int]:
+    """``"0"``, ``"100,101"`` or ``"100-102"`` -> a list of seeds."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        lo, _, hi = part.strip().partition("-")
+        try:
+            seeds += list(range(int(lo), int(hi) + 1)) if hi else [int(lo)]
+        except ValueError:
+            raise ValueError(f"expected seeds like 0, 100-102 or 1,5, got {text!r}") from None
+    if not seeds:
+        raise ValueError(f"expected seeds like 0, 100-102 or 1,5, got {text!r}")
+    return seeds
+
+
 def cpu_has_bf16() -> bool:
     """Whether this CPU computes bfloat16 natively (AVX512-BF16 or AMX), as oneDNN uses it."""
     try:
@@ -254,6 +268,9 @@ class MDNetParams:
     pre_eval_root: str = ""
     pre_eval_every_s: float = 600.0
     pre_eval_frames: int = 0
+    #: tracking seeds of each checkpoint evaluation ("0", "100-102", "1,5"): one seed is a
+    #: noisy judge (the fp16 rounding of an unchanged head alone moved it ~5 AUC points)
+    pre_eval_seeds: str = "0"
 
     def __post_init__(self) -> None:
         if self.profile not in PROFILES:
@@ -265,6 +282,10 @@ class MDNetParams:
             raise ValueError(f"loss must be 'focal' or 'ce', got {self.loss!r}")
         if self.backbone not in ("mobilenetv2", "vggm"):
             raise ValueError(f"backbone must be 'mobilenetv2' or 'vggm', got {self.backbone!r}")
+        try:
+            parse_seeds(self.pre_eval_seeds)
+        except ValueError as exc:
+            raise ValueError(f"pre_eval_seeds: {exc}") from None
         if self.pre_l2sp < 0:
             raise ValueError(f"pre_l2sp must be >= 0 (0 = off), got {self.pre_l2sp}")
         if self.n_samples < self.top_k or self.top_k < 1:

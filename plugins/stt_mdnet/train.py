@@ -29,7 +29,7 @@ import numpy as np
 import torch
 
 from stt_bench.training import command_line, plot_log, write_rows
-from stt_mdnet.config import MDNetParams
+from stt_mdnet.config import MDNetParams, parse_seeds
 from stt_mdnet.losses import binary_loss, focal_loss, instance_loss
 from stt_mdnet.network import MDNet
 from stt_mdnet.sampling import gen_samples
@@ -99,6 +99,7 @@ class _Trainer:
         self.k = 0
         self.elapsed = 0.0
         self.eval_rows: list[dict[str, float]] = []
+        self.eval_runs: list[dict[str, Any]] = []
         self.best_auc = -1.0
 
     # --- state ---------------------------------------------------------------------------
@@ -107,7 +108,8 @@ class _Trainer:
         return {"net": self.net.state_dict(), "momentum": self.momentum, "k": self.k,
                 "elapsed": self.elapsed, "rng": self.rng.bit_generator.state,
                 "torch_rng": torch.get_rng_state(), "perms": self.perms,
-                "eval_rows": self.eval_rows, "best_auc": self.best_auc,
+                "eval_rows": self.eval_rows, "eval_runs": self.eval_runs,
+                "best_auc": self.best_auc,
                 "domains": [d.name for d in self.domains]}
 
     def load(self, st: dict[str, Any]) -> None:
@@ -122,6 +124,7 @@ class _Trainer:
         torch.set_rng_state(st["torch_rng"])
         self.perms = st["perms"]
         self.eval_rows = st["eval_rows"]
+        self.eval_runs = st.get("eval_runs", [])
         self.best_auc = st["best_auc"]
 
     # --- one domain iteration ------------------------------------------------------------
@@ -212,15 +215,21 @@ class _Trainer:
     # --- evaluation against the random-conv control --------------------------------------
 
     def evaluate(self, root: Path, frames: int, weights: str) -> float:
+        """Mean success AUC over the sequences under ``root`` x ``pre_eval_seeds``; each
+        (sequence, seed) AUC is kept in ``eval_runs`` for a paired comparison afterwards."""
         from stt_mdnet.evaluate import otb_sequences, run_frames, sequence_auc
         from stt_mdnet.tracker import MDNetTracker
 
         aucs = []
         params = dataclasses.replace(self.p, weights=weights)
-        for _, files, gt in otb_sequences(root, frames or None):
-            with torch.random.fork_rng(devices=[]):
-                boxes, _, _ = run_frames(MDNetTracker(params, seed=0), files, gt[0])
-            aucs.append(sequence_auc(boxes, gt))
+        for name, files, gt in otb_sequences(root, frames or None):
+            for seed in parse_seeds(self.p.pre_eval_seeds):
+                with torch.random.fork_rng(devices=[]):
+                    boxes, _, _ = run_frames(MDNetTracker(params, seed=seed), files, gt[0])
+                aucs.append(sequence_auc(boxes, gt))
+                self.eval_runs.append({"elapsed_s": round(self.elapsed, 1), "iteration": self.k,
+                                       "weights": "control" if weights == "random" else "trained",
+                                       "sequence": name, "seed": seed, "auc": aucs[-1]})
         return float(np.mean(aucs)) if aucs else float("nan")
 
 
@@ -280,7 +289,12 @@ def train(dataset: Any, out: Path, params: MDNetParams, seed: int = 0,
             tr.eval_rows.append({"elapsed_s": 0.0, "iteration": 0, "auc": ctrl,
                                  "control_auc": ctrl})
         save("eval")
-        auc = tr.evaluate(eval_root, params.pre_eval_frames, str(out))
+        # every evaluated checkpoint is kept, so any of them can be tested afterwards
+        snap = out.with_name(f"{out.stem}.k{tr.k}.pt")
+        save_weights(snap, tr.net.shared_state(), {**meta, "iterations": tr.k,
+                                                   "training_time_s": round(tr.elapsed, 1)},
+                     params.backbone_id)
+        auc = tr.evaluate(eval_root, params.pre_eval_frames, str(snap))
         tr.eval_rows.append({"elapsed_s": round(tr.elapsed, 1), "iteration": tr.k, "auc": auc,
                              "control_auc": tr.eval_rows[0]["control_auc"]})
         if auc > tr.best_auc:
@@ -290,6 +304,7 @@ def train(dataset: Any, out: Path, params: MDNetParams, seed: int = 0,
                           "eval_auc": auc, "control_auc": tr.eval_rows[0]["control_auc"]},
                          params.backbone_id)
         write_rows(eval_path, tr.eval_rows)
+        write_rows(out.with_suffix(".eval_runs.csv"), tr.eval_runs)
         plot_log(eval_path, out.with_suffix(".eval.png"), "elapsed_s", ["auc", "control_auc"],
                  "success AUC on held-out real sequences")
 
