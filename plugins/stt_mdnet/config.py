@@ -40,16 +40,22 @@ PROFILES: dict[str, dict[str, Any]] = {
         "collect_mode": "map",       # spec 12.1: training samples from the scoring feature map
         "batch_neg_cand": 256,       # spec 12.2
         "crop_quantum": 16,          # spec 12.4: few fixed crop sizes (oneDNN re-primes per shape)
-        "n_replicates": 0,           # spec 12.5: replicate crops are the first frame's main cost
-        "jitter": False,             # one first-frame scene instead of seven
-        "maxiter_init": 30,          # "original = 30" (RT options.py comment; MATLAB MDNet)
+        # The first frame as faithful's, lighter: 7 jittered scenes, 25 replicate crops (not
+        # 100), 50 iterations. With fail_update_interval=1 below, over 30 paired runs (seeds
+        # 100-109 on Couple, Crossing, DragonBaby) +4.6 [+1.0, +8.3] AUC points against the
+        # earlier 1 scene / 0 replicates / 30 iterations / every 3rd failed frame, for ~0.9 s
+        # more first frame at 1080p (docs/reproducing.md, "Tuning the fast profile").
+        "n_replicates": 25,          # spec 12.5: replicate crops are the first frame's main cost
+        "jitter": True,
+        "maxiter_init": 50,
         "maxiter_update": 15,        # as faithful: on the ImageNet backbone 5 iterations
                                      # scored -4.5 [-8.0, -1.1] AUC points against faithful
                                      # over 60 paired runs, 15 -1.9 [-5.2, +1.6]
         "collect_interval": 2,       # spec 12.3: collect every 2nd successful frame
-        "fail_update_interval": 3,   # in a run of failed frames, update on the 1st, 4th, 7th...
+        "fail_update_interval": 1,   # as faithful: every failed frame (alone +5.8 AUC points
+                                     # on DragonBaby, 10 seeds; costs only while failing)
         "n_bbreg": 500,
-        "n_neg_init": 2000,          # 30 iterations x 256 candidates draw ~7.7k anyway
+        "n_neg_init": 2000,          # 50 iterations x 256 candidates draw ~12.8k anyway
         "fc_bf16": False,            # bf16 candidate scoring lost Crossing (76 fails vs 1)
         "mine_bf16": True,           # ranking negatives only: 2.2x faster fc passes there
         "train_bf16": "cpu",         # bf16 fine-tuning passes where native: 15 iterations
