@@ -8,7 +8,10 @@ with several ``stt-bench run --seed S --results DIR/seedS`` and give this script
         --run vot:../shared/data/vot-sample=runs/vot/seed{seed}
 
 Every ``--run DATASET[:ROOT]=PATTERN`` adds that dataset's sequences; all (dataset, sequence,
-seed) runs are pooled. Scores come from the core evaluator (OTB rules; precision at each
+seed) runs are pooled. ``PATTERN@LABEL`` names the trackers of those folders ``TRACKER@LABEL``,
+so one tracker run twice with different settings (say the folders of an older default) is
+compared with itself: ``--run otb:ROOT=new/seed{seed} --run otb:ROOT=old/seed{seed}@old
+--ref ours@old``. Scores come from the core evaluator (OTB rules; precision at each
 dataset's own ranking threshold), and each difference to ``--ref`` is the mean over the
 paired runs with a 95 % percentile bootstrap interval (10,000 resamples of the runs, seed 0).
 FPS is the mean over runs of each run's tracking FPS (first frame excluded, as the report).
@@ -45,11 +48,15 @@ def collect(runs: list[str], seeds: list[int], trackers: list[str] | None
     for run in runs:
         data, _, pattern = run.partition("=")
         name, _, root = data.partition(":")
+        pattern, _, label = pattern.rpartition("@") if "@" in pattern else (pattern, "", "")
         if not pattern or "{seed}" not in pattern:
-            raise SystemExit(f"--run {run!r}: expected DATASET[:ROOT]=PATTERN with {{seed}}")
+            raise SystemExit(f"--run {run!r}: expected DATASET[:ROOT]=PATTERN[@LABEL] with "
+                             "{seed} in PATTERN")
         dataset = load_dataset(name, root or None)
         for seed in seeds:
             found = find_results(dataset, pattern.format(seed=seed))
+            if label:
+                found = {f"{t}@{label}": r for t, r in found.items()}
             if trackers:  # each folder may hold only some of them
                 found = {t: r for t, r in found.items() if t in trackers}
             result = evaluate(dataset, {t: r.boxes for t, r in found.items()},
