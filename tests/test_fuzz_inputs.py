@@ -43,12 +43,37 @@ def test_mutated_file_loads_or_fails_clearly(reader, kind: str, seed: int) -> No
 
 
 def test_a_mat_file_that_crashes_scipy_is_one_clear_error(tmp_path: Path) -> None:
-    """scipy.io.loadmat (1.17) segfaults on this corrupt v5 file (found by the fuzzing); the
-    report reads .mat files in a reader process, so the crash is one line naming the file."""
+    """scipy.io.loadmat (1.17) segfaults on this corrupt v5 file (found by the fuzzing), or,
+    depending on what its memory holds, raises ZeroDivisionError: either way one line naming
+    the file (the crash itself is made certain in the next test)."""
     mat = next(r for r in READERS if r.filename.endswith(".mat"))
     outcome, detail = run_one(tmp_path, mat, "columns", 5)
     assert outcome == CLEAR, detail
-    assert "seq_kcf.mat" in detail and "crashed" in detail, detail
+    assert "seq_kcf.mat" in detail, detail
+
+
+def test_a_crashing_mat_reader_costs_one_file_only(tmp_path: Path, monkeypatch) -> None:
+    """A reader child killed by a signal is one error naming the file and the signal; the
+    next file gets a new reader."""
+    import os
+    import signal
+
+    from stt_bench import foreign
+
+    mat = next(r for r in READERS if r.filename.endswith(".mat"))
+    path = tmp_path / "seq_kcf.mat"
+    path.write_bytes(mat.sample())
+    reader = foreign._MatReader()  # its child is forked after the patch below, so it crashes
+    monkeypatch.setattr(foreign, "_read_mat",
+                        lambda p: os.kill(os.getpid(), signal.SIGSEGV))
+    with pytest.raises(foreign.ResultFileError,
+                       match=r"seq_kcf\.mat: the MATLAB reader \(scipy\) crashed on this "
+                             r"file \(signal 11\)"):
+        reader.read(path)
+    monkeypatch.undo()
+    boxes, _, _ = reader.read(path)  # a new child, forked after the undo, reads it
+    assert len(boxes) > 0
+    reader.stop()
 
 
 @pytest.mark.parametrize("kind", FS_KINDS)
