@@ -154,7 +154,9 @@ def test_realtime_drops_frames_that_come_while_the_tracker_is_busy(clip: Clip) -
 
 
 def test_realtime_with_a_fast_tracker_sees_nearly_every_frame(clip: Clip) -> None:
-    results = list(track(clip.pngs, Sleeper(0.0), clip.boxes[0], realtime=True, fps=60))
+    # 30 fps: 33 ms per frame leaves the decoder room on a loaded 2-core machine (at 60 fps a
+    # niced run beside two busy trackers saw 31 of 40 frames)
+    results = list(track(clip.pngs, Sleeper(0.0), clip.boxes[0], realtime=True, fps=30))
     assert [r.frame for r in results] == list(range(N))
     assert sum(not r.skipped for r in results) >= 0.8 * N  # the machine is shared
 
