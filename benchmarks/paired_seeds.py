@@ -11,7 +11,11 @@ Every ``--run DATASET[:ROOT]=PATTERN`` adds that dataset's sequences; all (datas
 seed) runs are pooled. ``PATTERN@LABEL`` names the trackers of those folders ``TRACKER@LABEL``,
 so one tracker run twice with different settings (say the folders of an older default) is
 compared with itself: ``--run otb:ROOT=new/seed{seed} --run otb:ROOT=old/seed{seed}@old
---ref ours@old``. Scores come from the core evaluator (OTB rules; precision at each
+--ref ours@old``. A PATTERN without ``{seed}`` serves every seed: the one run of a
+deterministic tracker (CSRT, DSST give the same boxes for every seed), paired with each seed
+of the others; compare against it ``--by sequence``, since its runs are not independent.
+When two runs hold the same tracker name for a sequence, the later ``--run`` wins.
+Scores come from the core evaluator (OTB rules; precision at each
 dataset's own ranking threshold), and each difference to ``--ref`` is the mean over the
 paired runs with a 95 % percentile bootstrap interval (10,000 resamples of the runs, seed 0).
 FPS is the mean over runs of each run's tracking FPS (first frame excluded, as the report).
@@ -49,9 +53,8 @@ def collect(runs: list[str], seeds: list[int], trackers: list[str] | None
         data, _, pattern = run.partition("=")
         name, _, root = data.partition(":")
         pattern, _, label = pattern.rpartition("@") if "@" in pattern else (pattern, "", "")
-        if not pattern or "{seed}" not in pattern:
-            raise SystemExit(f"--run {run!r}: expected DATASET[:ROOT]=PATTERN[@LABEL] with "
-                             "{seed} in PATTERN")
+        if not pattern:
+            raise SystemExit(f"--run {run!r}: expected DATASET[:ROOT]=PATTERN[@LABEL]")
         dataset = load_dataset(name, root or None)
         for seed in seeds:
             found = find_results(dataset, pattern.format(seed=seed))
