@@ -13,7 +13,9 @@ Files written beside ``out`` (``X.pt``): ``X.pt`` (conv1-fc5, fp16, official key
 ``X.ckpt`` (everything needed to resume: all branches, momentum, rng states, counters),
 ``X.csv`` (one row per domain iteration), ``X.loss.png``, and when ``pre_eval_root`` is set,
 ``X.eval.csv`` / ``X.eval.png`` (AUC on real held-out sequences against the random-conv
-control, over training time) and ``X.best.pt`` (the checkpoint that measured best there).
+control, over training time), ``X.eval_runs.csv`` (each (checkpoint, sequence, seed) AUC of
+the ``pre_eval_seeds``), ``X.kN.pt`` (every judged checkpoint, N = domain iterations) and
+``X.best.pt`` (the checkpoint that measured best there).
 """
 
 from __future__ import annotations
