@@ -35,14 +35,7 @@ import numpy as np
 from stt_bench import load_dataset
 from stt_bench.evaluation import bootstrap_difference, evaluate
 from stt_bench.foreign import find_results
-
-
-def parse_seeds(text: str) -> list[int]:
-    out: list[int] = []
-    for part in text.split(","):
-        lo, _, hi = part.partition("-")
-        out += list(range(int(lo), int(hi) + 1)) if hi else [int(lo)]
-    return out
+from stt_bench.training import parse_seeds
 
 
 def collect(runs: list[str], seeds: list[int], trackers: list[str] | None
@@ -82,7 +75,11 @@ def main(argv: list[str] | None = None) -> int:
                     help="resample (sequence, seed) runs (default) or whole sequences")
     args = ap.parse_args(argv)
     trackers = args.trackers.split(",") if args.trackers else None
-    table = collect(args.run, parse_seeds(args.seeds), trackers)
+    try:
+        seeds = parse_seeds(args.seeds)
+    except ValueError as exc:
+        raise SystemExit(f"--seeds: {exc}") from None
+    table = collect(args.run, seeds, trackers)
     if args.ref not in table:
         raise SystemExit(f"no results for --ref {args.ref!r} (found {', '.join(table)})")
     keys = sorted(table[args.ref])

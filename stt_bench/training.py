@@ -1,4 +1,5 @@
-"""What every offline trainer needs from the core: its log plotted, its command recorded.
+"""What every offline trainer needs from the core: its log plotted, its command recorded, its
+evaluation seeds parsed (also by benchmarks/paired_seeds.py).
 
 Used by the MDNet and SiamFC trainers (``stt-bench train``); a third-party trainer can use it
 too. Plots are drawn on a matplotlib Figure (no pyplot, no backend switch).
@@ -10,7 +11,7 @@ import shlex
 import sys
 from pathlib import Path
 
-__all__ = ["command_line", "plot_log", "write_rows"]
+__all__ = ["command_line", "parse_seeds", "plot_log", "write_rows"]
 
 
 def plot_log(csv_path: Path, png: Path, x: str, ys: list[str], title: str,
@@ -55,3 +56,18 @@ def command_line(fallback: str) -> str:
     if Path(sys.argv[0]).name in ("stt-bench", "__main__.py"):
         return shlex.join(["stt-bench", *sys.argv[1:]])
     return fallback
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0"``, ``"100,101"`` or ``"100-102"`` -> a list of seeds; ValueError saying what was
+    expected otherwise."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        lo, _, hi = part.strip().partition("-")
+        try:
+            seeds += list(range(int(lo), int(hi) + 1)) if hi else [int(lo)]
+        except ValueError:
+            raise ValueError(f"expected seeds like 0, 100-102 or 1,5, got {text!r}") from None
+    if not seeds:
+        raise ValueError(f"expected seeds like 0, 100-102 or 1,5, got {text!r}")
+    return seeds

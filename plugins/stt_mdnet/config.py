@@ -13,6 +13,8 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any, Literal
 
+from stt_bench.training import parse_seeds
+
 __all__ = ["PROFILES", "MDNetParams", "OursNoInstParams", "OursParams", "RTMDNetParams",
            "cpu_has_bf16"]
 
@@ -65,20 +67,6 @@ PROFILES: dict[str, dict[str, Any]] = {
         "channels_last": True,
     },
 }
-
-
-def parse_seeds(text: str) -> list[int]:
-    """``"0"``, ``"100,101"`` or ``"100-102"`` -> a list of seeds."""
-    seeds: list[int] = []
-    for part in text.split(","):
-        lo, _, hi = part.strip().partition("-")
-        try:
-            seeds += list(range(int(lo), int(hi) + 1)) if hi else [int(lo)]
-        except ValueError:
-            raise ValueError(f"expected seeds like 0, 100-102 or 1,5, got {text!r}") from None
-    if not seeds:
-        raise ValueError(f"expected seeds like 0, 100-102 or 1,5, got {text!r}")
-    return seeds
 
 
 def cpu_has_bf16() -> bool:
