@@ -65,9 +65,13 @@ def collect(runs: list[str], seeds: list[int], trackers: list[str] | None
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    # the module docstring is the manual: --help shows all of it, examples included
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--run", action="append", required=True,
-                    metavar="DATASET[:ROOT]=PATTERN")
+                    metavar="DATASET[:ROOT]=PATTERN",
+                    help="a dataset and the results folders of its runs, {seed} standing for "
+                         "the seed; @LABEL renames their trackers (repeatable)")
     ap.add_argument("--seeds", default="0", help="e.g. 0-4 or 0,2,5")
     ap.add_argument("--ref", required=True, help="tracker the others are compared with")
     ap.add_argument("--trackers", help="only these (comma-separated)")
