@@ -15,7 +15,7 @@ import pytest
 
 from stt_bench.evaluation import sequence_curves
 from stt_bench.results import ResultStore
-from tests.test_datasets_otb import write_seq
+from tests.test_datasets_otb import gt_rows, write_seq
 
 REPO = Path(__file__).resolve().parent.parent
 N = 6
@@ -31,7 +31,8 @@ def _script():
 
 
 def _gt() -> np.ndarray:
-    return np.array([[10 + i, 20 + i, 30, 40] for i in range(N)], dtype=float)
+    """The ground truth write_seq puts on disk (one source: gt_rows)."""
+    return np.array([row.split(",") for row in gt_rows(N)], dtype=float)
 
 
 def _boxes(shift: float) -> np.ndarray:
