@@ -24,7 +24,7 @@ import numpy as np
 
 import stt_bench
 from stt_bench.evaluation import sequence_curves
-from stt_bench.loop import track_frames
+from stt_bench.execution.loop import track_frames
 
 
 def run_one(name: str, images: list[np.ndarray], gt: np.ndarray, seed: int = 0,
@@ -86,7 +86,7 @@ def main() -> None:
     print("|---" * (3 + 2 * len(names)) + "|")
     totals = {n: [] for n in names}
     for seq_name, frames, gt in seqs:
-        images = [f if isinstance(f, np.ndarray) else stt_bench.datasets.base.read_rgb(f)
+        images = [f if isinstance(f, np.ndarray) else stt_bench.media.images.read_rgb(f)
                   for f in frames]
         images, gt = resized(images, gt, size)
         h, w = images[0].shape[:2]

@@ -9,7 +9,7 @@ Writes synthetic result files (got10k layout: ``<tracker>/<seq>.txt`` comma %.3f
    bootstrap with 10,000 resamples: everything the table needs);
 2. stt-bench end to end from the files (``evaluate_results``: discovery, reading, checks),
    cold (the evaluation cache off: every file read and scored) and warm (a repeated report:
-   unchanged files are not read again, their evaluation comes from ``stt_bench.result_cache``;
+   unchanged files are not read again, their evaluation comes from ``stt_bench.evaluation.cache``;
    the cache lives in a temporary folder here, and the files are 2 s old so none is "racy");
 3. got10k's evaluation of the same files: ``ExperimentOTB.report`` with plotting disabled when
    got10k imports (it needs ``six``), otherwise the same loop built from got10k's own
@@ -36,7 +36,7 @@ import numpy as np
 
 from stt_bench.datasets.base import Dataset, Sequence
 from stt_bench.evaluation import evaluate
-from stt_bench.reports import evaluate_results
+from stt_bench.evaluation.scoring import evaluate_results
 
 
 def make_data(n_seq: int, n_trk: int, n_frames: int, seed: int = 0

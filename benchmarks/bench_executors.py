@@ -30,8 +30,10 @@ from pathlib import Path
 
 import stt_bench
 from stt_bench.datasets.base import Dataset
+from stt_bench.execution.executors.base import Executor
+from stt_bench.execution.executors.local import LocalExecutor, ProcessExecutor
+from stt_bench.execution.runner import run_benchmark
 from stt_bench.registry import Registry
-from stt_bench.runner import Executor, LocalExecutor, ProcessExecutor, run_benchmark
 
 STARTUP: list[float] = []  # seconds each timed_run spent building its executor
 
@@ -78,7 +80,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=1, help="runs of each; the median is shown")
     args = ap.parse_args()
 
-    from stt_bench.dask_executor import DaskExecutor
+    from stt_bench.execution.executors.dask import DaskExecutor
 
     trackers = [t for t in args.trackers.split(",") if t]
     registry = Registry()

@@ -5,7 +5,7 @@
 
 Without ``--video`` the frames of stt-synth's lap-clipper-04 (1920x1080 JPEG, 88 frames)
 are written once to an mp4 (mp4v) in a temporary folder, with its ground truth's first box.
-Each tracker then runs through :func:`stt_bench.live.track` on that file: decoding and the
+Each tracker then runs through :func:`stt_bench.live.session.track` on that file: decoding and the
 BGR -> RGB conversion in the decoder thread, the tracker in this one, timed by the core's
 ``timed_update``. ``--mode realtime`` (default) plays the file as a camera at ``--fps`` and
 tracks the newest frame; ``every`` queues every frame (e2e then includes the queue wait).
@@ -25,7 +25,8 @@ import cv2
 import numpy as np
 
 import stt_bench
-from stt_bench.live import LiveStats, track
+from stt_bench.live.session import track
+from stt_bench.live.stats import LiveStats
 
 
 def write_clip(path: Path, frames: int, fps: float) -> np.ndarray:

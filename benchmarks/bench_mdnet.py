@@ -35,8 +35,8 @@ import torch
 from stt_mdnet.config import OursParams
 from stt_mdnet.evaluate import otb_sequences, run_frames, sequence_auc
 
+from stt_bench.contract.tracker import TrackerSpec, build_params
 from stt_bench.evaluation import bootstrap_difference
-from stt_bench.tracker import TrackerSpec, build_params
 
 OTB = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "otb-sample"
 SIZE = (1920, 1080)
@@ -61,7 +61,7 @@ def synthetic(n: int = 100, seed: int = 0) -> tuple[list[np.ndarray], np.ndarray
 
 
 def sequences(names: list[str] | None, max_frames: int) -> list[tuple[str, list, np.ndarray]]:
-    from stt_bench.datasets.base import read_rgb
+    from stt_bench.media.images import read_rgb
 
     out = []
     if OTB.is_dir():

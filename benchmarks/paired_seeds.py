@@ -33,9 +33,9 @@ import sys
 import numpy as np
 
 from stt_bench import load_dataset
+from stt_bench.contract.training import parse_seeds
 from stt_bench.evaluation import bootstrap_difference, evaluate
-from stt_bench.foreign import find_results
-from stt_bench.training import parse_seeds
+from stt_bench.results.discovery import find_results
 
 
 def collect(runs: list[str], seeds: list[int], trackers: list[str] | None

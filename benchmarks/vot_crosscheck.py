@@ -1,4 +1,4 @@
-"""Cross-check stt_bench.vot_analysis against vot-toolkit 0.9.0's own supervised analysis.
+"""Cross-check stt_bench.evaluation.vot against vot-toolkit 0.9.0's own supervised analysis.
 
 vot-toolkit depends on opencv-python, which must never go into the project's venv (it would
 replace our opencv-contrib cv2), so it lives in a side venv:
@@ -19,7 +19,7 @@ What it does (deterministic: everything comes from ``--seed``, default 13):
 3. runs ``vot analysis`` with the side venv's python and reads its JSON output, and also
    has the toolkit's ``calculate_overlap`` score a set of awkward box pairs and its
    ``Trajectory.write`` write the same runs (compared with our files byte for byte);
-4. computes the same numbers with stt_bench.vot_analysis (from the files read back) and
+4. computes the same numbers with stt_bench.evaluation.vot (from the files read back) and
    prints both and the largest absolute difference per measure as JSON.
 
 Run (about 20-40 s, most of it the toolkit's numba compilation):
@@ -127,7 +127,8 @@ def _grid(v: np.ndarray, step: float) -> np.ndarray:
 
 def generate(seed: int = 13) -> dict[str, Any]:
     """Deterministic sequences and supervised runs; returns plain lists (JSON-ready)."""
-    from stt_bench.vot_analysis import TrajectoryCodes, vot_overlap
+    from stt_bench.evaluation.vot import vot_overlap
+    from stt_bench.results.vot_files import TrajectoryCodes
 
     rng = np.random.default_rng(seed)
     sequences = []
@@ -221,7 +222,7 @@ def _gt_lines(gt: list[list[float | None]]) -> list[str]:
 
 def build_workspace(data: dict[str, Any], root: Path) -> None:
     """A minimal vot-toolkit workspace for ``data`` under ``root``."""
-    from stt_bench.vot_analysis import write_vot_result
+    from stt_bench.results.vot_files import write_vot_result
 
     reps = max(len(s["runs"]) for s in data["sequences"])
     stack = {"title": "stt-bench cross-check", "experiments": {EXPERIMENT: {
@@ -249,7 +250,7 @@ def build_workspace(data: dict[str, Any], root: Path) -> None:
 def run_vot(data: dict[str, Any], vot_python: str) -> dict[str, Any]:
     """The toolkit's numbers for ``data``: its analyses, its overlaps of the box pairs, and
     how many of our result files (trajectory, times) differ from the toolkit's own."""
-    from stt_bench.vot_analysis import vot_time_path, vot_trajectory_path
+    from stt_bench.results.vot_files import vot_time_path, vot_trajectory_path
 
     with tempfile.TemporaryDirectory(prefix="vot-crosscheck-") as tmp:
         root = Path(tmp) / "workspace"
@@ -310,7 +311,7 @@ def run_vot(data: dict[str, Any], vot_python: str) -> dict[str, Any]:
 
 def fixture_inputs(data: dict[str, Any]) -> dict[str, Any]:
     """The inputs as the text of the files the toolkit read (what the fixture stores)."""
-    from stt_bench.vot_analysis import write_vot_trajectory
+    from stt_bench.results.vot_files import write_vot_trajectory
 
     seqs = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -327,7 +328,7 @@ def fixture_inputs(data: dict[str, Any]) -> dict[str, Any]:
 
 def compute_ours(inputs: dict[str, Any]) -> dict[str, Any]:
     """Our numbers for fixture-style ``inputs`` (file text), keyed like :func:`run_vot`."""
-    from stt_bench import vot_analysis as va
+    from stt_bench.evaluation import vot as va
 
     def nan_box(row: list[float | None]) -> list[float]:
         return [math.nan if v is None else float(v) for v in row]

@@ -10,9 +10,15 @@ and for plugins :class:`Tracker`, :class:`TrackerSpec`, :class:`DatasetSpec`, :c
 from __future__ import annotations
 
 from stt_bench.api import evaluate, load_dataset, load_tracker, report, run, track
+from stt_bench.contract.hookspecs import CommandSpec, hookimpl
+from stt_bench.contract.tracker import (
+    NoParams,
+    ParameterError,
+    Tracker,
+    TrackerSpec,
+    TrackerUnavailable,
+)
 from stt_bench.datasets.base import Dataset, DatasetError, DatasetSpec, Sequence
-from stt_bench.hookspecs import CommandSpec, hookimpl
-from stt_bench.tracker import NoParams, ParameterError, Tracker, TrackerSpec, TrackerUnavailable
 
 __version__ = "0.1.0"
 

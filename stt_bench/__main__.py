@@ -2,6 +2,6 @@
 
 import sys
 
-from stt_bench.cli import main
+from stt_bench.cli.app import main
 
 sys.exit(main())

@@ -18,23 +18,23 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
+from stt_bench.errors import UsageError
+
 if TYPE_CHECKING:
     import pandas as pd
 
+    from stt_bench.contract.tracker import Tracker
     from stt_bench.datasets.base import Dataset
-    from stt_bench.experiments import Experiment
+    from stt_bench.execution.executors.base import Executor
+    from stt_bench.execution.runner import RunSummary
+    from stt_bench.experiments.base import Experiment
     from stt_bench.registry import Registry
-    from stt_bench.runner import Executor, RunSummary
-    from stt_bench.tracker import Tracker
 
 __all__ = ["UsageError", "evaluate", "load_dataset", "load_tracker", "make_executor", "report",
            "run", "select_dataset", "track"]
 
 DEFAULT_DATASET = "stt-synth"
 
-
-class UsageError(ValueError):
-    """A call (or command line) that asks for something impossible; the message says what."""
 
 
 def _registry(plugins: Sequence[str] = ()) -> Registry:
@@ -91,8 +91,8 @@ def load_tracker(name: str, overrides: Mapping[str, Any] | None = None, seed: in
 
 
 def make_experiment(experiment: str | Experiment, fps: float | None = None) -> Experiment:
-    from stt_bench.experiments import Experiment as _Experiment
-    from stt_bench.experiments import make_experiment as _make
+    from stt_bench.experiments.base import Experiment as _Experiment
+    from stt_bench.experiments.catalog import make_experiment as _make
 
     if isinstance(experiment, _Experiment):
         return experiment
@@ -112,7 +112,7 @@ def make_executor(executor: str | Executor = "local", *, jobs: int = 1,
     cluster at ``scheduler``, else a LocalCluster sized to this machine, each worker running
     its jobs under the watchdog's limits); an Executor instance is returned as is. None means
     the runner's default for ``jobs``."""
-    from stt_bench.runner import Executor as _Executor
+    from stt_bench.execution.executors.base import Executor as _Executor
 
     if isinstance(executor, _Executor):
         return executor
@@ -124,7 +124,7 @@ def make_executor(executor: str | Executor = "local", *, jobs: int = 1,
                              "time); or use --executor dask --timing serial")
         return None
     if executor == "dask":
-        from stt_bench.dask_executor import DaskExecutor
+        from stt_bench.execution.executors.dask import DaskExecutor
 
         return DaskExecutor(scheduler=scheduler, plugins=list(plugins), threads=threads,
                             timing=timing, timeout_frame=timeout_frame,
@@ -151,10 +151,10 @@ def run(trackers: Sequence[str] | str, dataset: str | Dataset = DEFAULT_DATASET,
     ``timeout_frame`` seconds, or whose run exceeds ``timeout_seq``, or whose process uses
     more than ``memory_limit`` MiB (``"auto"``: 80% of the machine's memory), is killed and
     recorded as failed with its frame, and the run goes on (None: no limit). Returns the
-    :class:`~stt_bench.runner.RunSummary` (outcomes, failures, unavailable trackers).
+    :class:`~stt_bench.execution.runner.RunSummary` (outcomes, failures, unavailable trackers).
     """
-    from stt_bench.runner import run_benchmark
-    from stt_bench.tracker import build_params
+    from stt_bench.contract.tracker import build_params
+    from stt_bench.execution.runner import run_benchmark
 
     names = [t for t in (trackers.split(",") if isinstance(trackers, str) else trackers) if t]
     if not names:
@@ -207,15 +207,16 @@ def evaluate(results: str | Path | Mapping[str, Mapping[str, Any]] = "results",
     import pandas as pd
 
     from stt_bench.evaluation import evaluate as evaluate_boxes
-    from stt_bench.experiments import OPE, VotSupervised
-    from stt_bench.reports import evaluate_experiment, evaluate_results
+    from stt_bench.evaluation.scoring import evaluate_experiment, evaluate_results
+    from stt_bench.experiments.otb import OPE
+    from stt_bench.experiments.vot import VotSupervised
 
     ds = select_dataset(dataset, root=root, split=split, sequences=sequences,
                         registry=_registry(plugins) if isinstance(dataset, str) else None)
     exp = make_experiment(experiment, fps)
     names = list(trackers) if trackers else None
     if isinstance(exp, VotSupervised):
-        from stt_bench.reports.vot import evaluate_vot
+        from stt_bench.evaluation.vot_scoring import evaluate_vot
 
         vot = evaluate_vot(ds, Path(results), exp, names)  # type: ignore[arg-type]
         rows = [{"tracker": t.name, "sequence": s, "experiment": exp.name,
@@ -291,8 +292,8 @@ def report(results: str | Path = "results", dataset: str | Dataset = DEFAULT_DAT
 
 def track(source: Any, tracker: str | Tracker, init_box: Any = None, **kwargs: Any) -> Any:
     """Live tracking: ``for result in stt_bench.track("clip.mp4", "csrt", [x, y, w, h]):``
-    yields one :class:`stt_bench.live.LiveResult` per frame (the generator ``stt-bench track``
-    itself uses; keywords as :func:`stt_bench.live.track`: ``realtime``, ``params``, ...)."""
-    from stt_bench.live import track as _track
+    yields one :class:`stt_bench.live.session.LiveResult` per frame (the generator ``stt-bench track``
+    itself uses; keywords as :func:`stt_bench.live.session.track`: ``realtime``, ``params``, ...)."""
+    from stt_bench.live.session import track as _track
 
     return _track(source, tracker, init_box, **kwargs)

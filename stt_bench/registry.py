@@ -20,10 +20,11 @@ from typing import Any
 
 import pluggy
 
-from stt_bench import hookspecs
+from stt_bench.contract import hookspecs
+from stt_bench.contract.hookspecs import CommandSpec
+from stt_bench.contract.tracker import Tracker, TrackerSpec, TrackerUnavailable, build_params
 from stt_bench.datasets.base import Dataset, DatasetSpec
-from stt_bench.hookspecs import CommandSpec
-from stt_bench.tracker import Tracker, TrackerSpec, TrackerUnavailable, build_params
+from stt_bench.errors import RegistryError
 
 __all__ = ["PluginWarning", "Registry", "RegistryError"]
 
@@ -38,9 +39,6 @@ _HOOKS: dict[str, tuple[type, str]] = {
     "stt_bench_cli_commands": (CommandSpec, "command line actions"),
 }
 
-
-class RegistryError(LookupError):
-    """An unknown or ambiguous tracker / dataset name."""
 
 
 class PluginWarning(UserWarning):

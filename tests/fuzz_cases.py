@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from stt_bench.datasets.base import DatasetError
-from stt_bench.results import ResultFileError
+from stt_bench.results.store import ResultFileError
 
 LOADED, CLEAR, OTHER = "loaded", "clear error", "other exception"
 OUTCOMES = (LOADED, CLEAR, OTHER)
@@ -83,7 +83,7 @@ def _manifest(result: Any) -> None:
 
 
 def _trajectory(result: Any) -> None:
-    from stt_bench.vot_analysis import VotTrajectory
+    from stt_bench.results.vot_files import VotTrajectory
     assert isinstance(result, VotTrajectory)
     assert result.boxes.shape == (len(result.codes), 4)
     _finite_or_nan(result.boxes)
@@ -97,7 +97,7 @@ def _mat(result: Any) -> None:
 
 
 def _read_manifest(path: Path) -> Any:
-    from stt_bench.results import ResultStore
+    from stt_bench.results.store import ResultStore
     store = ResultStore(path.parents[2])
     return store.read_manifest(path.parents[1].name, path.parent.name)
 
@@ -132,10 +132,11 @@ class Reader:
 
 
 def readers() -> list[Reader]:
-    from stt_bench import foreign, vot_analysis
     from stt_bench.datasets import config, otb, vot
-    from stt_bench.reports.runs import read_seen
-    from stt_bench.results import read_boxes, read_times
+    from stt_bench.evaluation import vot as vot_analysis
+    from stt_bench.results.matfiles import read_mat_result
+    from stt_bench.results.parser import exact_boxes, exact_times, read_boxes, read_times
+    from stt_bench.results.runs import read_seen
 
     gt = b"10,20,30,40\n11,21,30,40\nNaN,NaN,NaN,NaN\n0,0,0,0\n12,22,31,41\n"
     boxes = b"10.0,20.0,30.0,40.0\n11.5,21.0,30.0,40.0\n12.0,22.0,31.0,41.0\n"
@@ -161,15 +162,15 @@ def readers() -> list[Reader]:
                _vector(bool, 4), ds),
         Reader("datasets.toml", "datasets.toml", toml, config.load_config, _config, ds,
                whole_file=("]: ", "invalid TOML")),  # names the entry ([name]), not a line
-        Reader("results read_boxes", "seq.txt", boxes, read_boxes, _boxes, rf),
-        Reader("results read_times", "seq_time.txt", times, read_times,
+        Reader("results read_boxes", "seq.txt", boxes, exact_boxes, _boxes, rf),
+        Reader("results read_times", "seq_time.txt", times, exact_times,
                _vector(np.float64), rf),
         Reader("results manifest", "res/otb/kcf/run.json", manifest, _read_manifest,
                _manifest, rf, whole_file=("not readable JSON",)),
-        Reader("foreign boxes", "seq.txt", boxes, foreign._fast_boxes, _boxes, rf),
-        Reader("foreign times", "seq_time.txt", times, foreign._fast_times,
+        Reader("foreign boxes", "seq.txt", boxes, read_boxes, _boxes, rf),
+        Reader("foreign times", "seq_time.txt", times, read_times,
                _vector(np.float64), rf),
-        Reader("foreign OTB .mat", "seq_kcf.mat", _mat_bytes, foreign.read_mat_result, _mat,
+        Reader("foreign OTB .mat", "seq_kcf.mat", _mat_bytes, read_mat_result, _mat,
                rf, line_based=False, isolate=True),
         Reader("vot trajectory", "seq_001.txt", traj, vot_analysis.read_vot_trajectory,
                _trajectory, rf),

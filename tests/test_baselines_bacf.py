@@ -10,7 +10,7 @@ from stt_bacf import plugin
 from stt_bacf.bacf import BACFParams, BACFTracker, admm_filter, newton_peak
 
 from stt_bench.boxes import iou
-from stt_bench.tracker import ParameterError, TrackerSpec, build_params, describe_params
+from stt_bench.contract.tracker import ParameterError, TrackerSpec, build_params, describe_params
 from tests.targets import run_checked, translating_sequence
 from tests.test_baselines_dsst import zoom_sequence
 

@@ -11,7 +11,7 @@ from stt_dsst import plugin
 from stt_dsst.features import Sampler, fhog, rfft2
 
 from stt_bench.boxes import iou
-from stt_bench.tracker import ParameterError, Tracker, TrackerSpec, build_params
+from stt_bench.contract.tracker import ParameterError, Tracker, TrackerSpec, build_params
 from tests.targets import run_checked, textured_patch, translating_sequence
 
 

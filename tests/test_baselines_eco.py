@@ -16,7 +16,7 @@ from stt_eco.sample_space import SampleSpace
 from stt_eco.tracker import ECOParams, ECOTracker
 
 from stt_bench.boxes import iou
-from stt_bench.tracker import ParameterError, Tracker, TrackerSpec, build_params
+from stt_bench.contract.tracker import ParameterError, Tracker, TrackerSpec, build_params
 from tests.targets import run_checked, translating_sequence
 from tests.test_baselines_dsst import zoom_sequence
 

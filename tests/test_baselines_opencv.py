@@ -11,7 +11,7 @@ import pytest
 from stt_opencv import plugin, wrappers
 
 from stt_bench.boxes import iou
-from stt_bench.tracker import ParameterError, TrackerSpec, build_params
+from stt_bench.contract.tracker import ParameterError, TrackerSpec, build_params
 from tests.targets import translating_sequence
 
 # The classic trackers; nano and vit need model files (tested below).

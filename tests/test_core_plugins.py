@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from stt_bench.contract.tracker import ParameterError, build_params, describe_params
 from stt_bench.registry import PluginWarning, Registry, RegistryError
-from stt_bench.tracker import ParameterError, build_params, describe_params
 from tests.conftest import REPO, TESTS, TOY_PLUGIN, run_cli
 
 EXAMPLE = REPO / "docs" / "examples" / "stt-bench-ncc"
@@ -125,7 +125,7 @@ def test_a_hook_returning_the_wrong_type_is_one_warning(tmp_path: Path) -> None:
 
 HELLO_PLUGIN = '''\
 import stt_bench
-from stt_bench.hookspecs import CommandSpec
+from stt_bench.contract.hookspecs import CommandSpec
 
 
 def _arguments(parser):
@@ -162,7 +162,7 @@ def test_a_plugin_adds_an_action_under_dataset(tmp_path: Path) -> None:
 
 
 def test_broken_action_plugins_are_one_warning_each_and_the_rest_load(tmp_path: Path) -> None:
-    hook = "import stt_bench\nfrom stt_bench.hookspecs import CommandSpec\n\n" \
+    hook = "import stt_bench\nfrom stt_bench.contract.hookspecs import CommandSpec\n\n" \
            "@stt_bench.hookimpl\ndef stt_bench_cli_commands():\n"
     broken = {
         "raising": hook + "    raise RuntimeError('no commands today')\n",
@@ -199,7 +199,7 @@ def test_two_plugins_adding_one_action_is_an_error_naming_both(tmp_path: Path) -
 
 
 def test_help_loads_no_plugin_and_the_core_imports_none() -> None:
-    code = ("import sys; from stt_bench.cli import main\n"
+    code = ("import sys; from stt_bench.cli.app import main\n"
             "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
             "print(sorted(m for m in sys.modules if m.startswith('stt_') "
             "and not m.startswith('stt_bench')))")

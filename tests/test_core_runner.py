@@ -13,10 +13,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from stt_bench.contract.tracker import TrackerUnavailable
+from stt_bench.execution.jobs import job_seed
+from stt_bench.execution.runner import RunError, run_benchmark
 from stt_bench.registry import Registry
-from stt_bench.results import ResultStore, fps_summary, read_boxes, read_times
-from stt_bench.runner import RunError, job_seed, run_benchmark
-from stt_bench.tracker import TrackerUnavailable
+from stt_bench.results.parser import read_boxes, read_times
+from stt_bench.results.store import ResultStore
+from stt_bench.results.timing import fps_summary
 from tests.conftest import REPO, TOY_PLUGIN, run_cli
 
 
@@ -109,7 +112,7 @@ def test_other_parameters_into_the_same_folder_are_refused(toy_registry: Registr
 def test_a_run_json_whose_params_is_not_an_object_is_one_line(toy_registry: Registry,
                                                               toy_root: Path, tmp_path: Path,
                                                               params: object) -> None:
-    from stt_bench.results import ResultFileError
+    from stt_bench.results.store import ResultFileError
 
     _run(toy_registry, toy_root, tmp_path, ["toy-static"])
     path = tmp_path / "toy" / "toy-static" / "run.json"

@@ -18,7 +18,8 @@ import pytest
 
 distributed = pytest.importorskip("distributed")
 
-from stt_bench.dask_executor import (  # noqa: E402 - after the importorskip
+from stt_bench.datasets.base import Dataset, Sequence  # noqa: E402
+from stt_bench.execution.executors.dask import (
     LOCAL_CLUSTER_CONFIG,
     DaskExecutor,
     DaskNotInstalled,
@@ -26,9 +27,8 @@ from stt_bench.dask_executor import (  # noqa: E402 - after the importorskip
     WorkerDataError,
     WorkerPluginError,
 )
-from stt_bench.datasets.base import Dataset, Sequence  # noqa: E402
+from stt_bench.execution.runner import RunSummary, run_benchmark  # noqa: E402
 from stt_bench.registry import Registry  # noqa: E402
-from stt_bench.runner import RunSummary, run_benchmark  # noqa: E402
 from tests.conftest import REPO, TOY_PLUGIN  # noqa: E402
 
 PLUGINS = [str(TOY_PLUGIN)]
@@ -371,7 +371,7 @@ def test_a_hung_tracker_is_killed_on_its_worker_and_the_run_goes_on(
     m = json.loads((folder / "run.json").read_text())
     assert m["timeouts"] == {"frame_s": 3.0, "sequence_s": None}
     # "auto" is each worker's own share of its host's memory
-    from stt_bench.watchdog import default_memory_limit
+    from stt_bench.execution.executors.watchdog import default_memory_limit
 
     assert m["memory_limit_mib"] == "auto"
     assert {o.worker["memory_limit_mib"] for o in summary.outcomes} == {default_memory_limit()}

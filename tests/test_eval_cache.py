@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import stt_bench.foreign as foreign
+import stt_bench.results.parser as parser
 from stt_bench.datasets.base import Dataset, Sequence
-from stt_bench.reports import evaluate_results
+from stt_bench.evaluation.scoring import evaluate_results
 
 OLD = time.time() - 3600  # result files written an hour ago: old enough to trust
 
@@ -50,13 +50,13 @@ def results(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> tuple[Dataset, P
 def _reads(monkeypatch: pytest.MonkeyPatch) -> list[Path]:
     """Every result file read from now on."""
     seen: list[Path] = []
-    real = foreign._fast_boxes
+    real = parser.read_boxes
 
     def spy(path: Path) -> np.ndarray:
         seen.append(path)
         return real(path)
 
-    monkeypatch.setattr(foreign, "_fast_boxes", spy)
+    monkeypatch.setattr(parser, "read_boxes", spy)
     return seen
 
 
@@ -154,7 +154,7 @@ def test_report_per_sequence_and_no_cache_on_the_command_line(
 ) -> None:
     """`stt-bench report --per-sequence` prints a row per sequence; `--no-cache` stores
     nothing; a second plain report is served from the cache with the same table."""
-    from stt_bench.cli import main
+    from stt_bench.cli.app import main
 
     ds, root = results
     data = tmp_path / "data"

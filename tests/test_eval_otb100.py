@@ -31,7 +31,7 @@ EXPECTED = {"MDNet": (0.6776, 0.9094), "KCF": (0.4771, None)}
 
 def test_published_otb100_figures() -> None:
     import stt_bench
-    from stt_bench.reports import evaluate_results
+    from stt_bench.evaluation.scoring import evaluate_results
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -1,4 +1,4 @@
-"""VOT supervised analysis (stt_bench.vot_analysis): file format, hand-computed cases, and
+"""VOT supervised analysis (stt_bench.evaluation.vot): file format, hand-computed cases, and
 agreement with vot-toolkit 0.9.0's own numbers (fixture from benchmarks/vot_crosscheck.py)."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stt_bench import vot_analysis as va
+from stt_bench.evaluation import vot as va
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent

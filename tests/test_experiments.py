@@ -14,21 +14,16 @@ import pytest
 from stt_bench.datasets.base import Dataset, Sequence
 from stt_bench.datasets.otb100_table import OTB100
 from stt_bench.evaluation import evaluate, sequence_curves
-from stt_bench.experiments import (
-    SRE,
-    SRE_SHIFTS,
-    TRE,
-    Realtime,
-    make_experiment,
-    realtime_schedule,
-    sre_box,
-    tre_starts,
-)
+from stt_bench.evaluation.scoring import evaluate_experiment
+from stt_bench.execution.runner import run_benchmark
+from stt_bench.experiments.catalog import make_experiment
+from stt_bench.experiments.otb import SRE, SRE_SHIFTS, TRE, sre_box, tre_starts
+from stt_bench.experiments.realtime import Realtime, realtime_schedule
 from stt_bench.registry import Registry
-from stt_bench.reports import evaluate_experiment, run_report
-from stt_bench.reports.runs import collect_runs, read_seen
-from stt_bench.results import ResultStore, read_boxes, read_times
-from stt_bench.runner import run_benchmark
+from stt_bench.reports import run_report
+from stt_bench.results.parser import read_boxes, read_times
+from stt_bench.results.runs import collect_runs, read_seen
+from stt_bench.results.store import ResultStore
 from tests.conftest import TOY_PLUGIN
 
 # --- the OTB MATLAB rules, transcribed literally (1-based loops) as the anchor -------------
@@ -271,7 +266,7 @@ def test_realtime_misses_frames_and_replays_exactly(toy_registry: Registry, movi
     assert np.isnan(times[~seen]).all() and np.isfinite(times[seen]).all()
     stored = read_boxes(path("toy-walk"))
     # replaying with the stored flags and times gives the stored boxes, whatever the clock
-    from stt_bench.runner import _seed_everything, job_seed
+    from stt_bench.execution.jobs import _seed_everything, job_seed
 
     seed = job_seed(0, "m0", "realtime-200fps", 1)
     _seed_everything(seed)
@@ -287,9 +282,9 @@ def test_realtime_misses_frames_and_replays_exactly(toy_registry: Registry, movi
 
 def test_vot_supervised_fails_reinitialises_and_reports(toy_registry: Registry,
                                                         moving: Dataset, tmp_path: Path) -> None:
-    from stt_bench.experiments import VotSupervised
-    from stt_bench.reports.vot import evaluate_vot
-    from stt_bench.vot_analysis import read_vot_times, read_vot_trajectory
+    from stt_bench.evaluation.vot_scoring import evaluate_vot
+    from stt_bench.experiments.vot import VotSupervised
+    from stt_bench.results.vot_files import read_vot_times, read_vot_trajectory
 
     exp = VotSupervised()
     _run(toy_registry, moving, tmp_path, ["toy-static"], exp)

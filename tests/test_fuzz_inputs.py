@@ -58,7 +58,7 @@ def test_a_crashing_mat_reader_costs_one_file_only(tmp_path: Path, monkeypatch) 
     import os
     import signal
 
-    from stt_bench import foreign
+    from stt_bench.results import discovery as foreign
 
     mat = next(r for r in READERS if r.filename.endswith(".mat"))
     path = tmp_path / "seq_kcf.mat"

@@ -1,4 +1,4 @@
-"""Live tracking (stt_bench.live, `stt-bench track`) and video-backed datasets.
+"""Live tracking (stt_bench.live.session, `stt-bench track`) and video-backed datasets.
 
 Everything is generated here: a 40-frame 320x240 mp4 (mp4v, 30 fps) of a textured target
 moving over noise, written with cv2.VideoWriter and decoded back for the references.
@@ -17,22 +17,20 @@ import numpy as np
 import pytest
 
 import stt_bench
+from stt_bench.cli.track import add_dataset_import_parser, add_track_parser
+from stt_bench.contract.tracker import Tracker
 from stt_bench.datasets.base import DatasetError
 from stt_bench.datasets.fileio import DatasetWarning
+from stt_bench.datasets.importing import import_video
 from stt_bench.datasets.otb import load_otb
 from stt_bench.datasets.stt import load_stt
-from stt_bench.datasets.video import VideoFrames, import_video
-from stt_bench.live import (
-    LiveResult,
-    SourceError,
-    summarize,
-    track,
-    write_overlay,
-)
-from stt_bench.live_cli import add_dataset_import_parser, add_track_parser
-from stt_bench.loop import track_frames
-from stt_bench.results import read_boxes
-from stt_bench.tracker import Tracker
+from stt_bench.execution.loop import track_frames
+from stt_bench.live.output import write_overlay
+from stt_bench.live.session import LiveResult, track
+from stt_bench.live.sources import SourceError
+from stt_bench.live.stats import summarize
+from stt_bench.media.video import VideoFrames
+from stt_bench.results.parser import read_boxes
 from tests.conftest import TOY_PLUGIN
 from tests.targets import translating_sequence
 
@@ -72,7 +70,7 @@ def clip(tmp_path_factory: pytest.TempPathFactory) -> Clip:
 
 def _parser() -> argparse.ArgumentParser:
     """The real parser with our two commands added as the lead will wire them."""
-    from stt_bench import cli
+    from stt_bench.cli import app as cli
 
     parser = cli.build_parser()
     sub = parser._subparsers._group_actions[0]  # type: ignore[union-attr]
@@ -281,7 +279,7 @@ def test_cli_without_init_writes_the_first_frame(tmp_path: Path, clip: Clip,
     assert len(err) == 1 and "pass --init x,y,w,h" in err[0] and str(png) in err[0]
     np.testing.assert_array_equal(cv2.cvtColor(cv2.imread(str(png)), cv2.COLOR_BGR2RGB),
                                   clip.decoded[0])
-    from stt_bench.live_cli import _gui_missing
+    from stt_bench.cli.track import _gui_missing
 
     if _gui_missing():  # headless OpenCV (as in this venv): --select says so in one line
         assert _cli("track", "--tracker", "kcf", "--source", str(clip.mp4), "--select",

@@ -14,7 +14,7 @@ from stt_mdnet.losses import binary_loss, focal_loss, instance_loss
 from stt_mdnet.network import SHARED_SHAPES, MDNet, roi_align_ada, roi_align_reference
 from stt_mdnet.weights import WeightsError, load_shared, random_shared, save_weights
 
-from stt_bench.tracker import ParameterError, TrackerSpec, build_params
+from stt_bench.contract.tracker import ParameterError, TrackerSpec, build_params
 
 
 def _rois(rng: np.random.Generator, n: int, size: float) -> torch.Tensor:

@@ -167,7 +167,7 @@ def test_train_evaluates_against_random_control(tmp_path: Path) -> None:
 
 
 def test_eval_seeds_are_checked_when_the_params_are_made() -> None:
-    from stt_bench.training import parse_seeds
+    from stt_bench.contract.training import parse_seeds
 
     assert parse_seeds("100-102") == [100, 101, 102] and parse_seeds("1,5") == [1, 5]
     with pytest.raises(ValueError, match="pre_eval_seeds: expected seeds like"):

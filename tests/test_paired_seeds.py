@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from stt_bench.evaluation import sequence_curves
-from stt_bench.results import ResultStore
+from stt_bench.results.store import ResultStore
 from tests.test_datasets_otb import gt_rows, write_seq
 
 REPO = Path(__file__).resolve().parent.parent

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from stt_bench.datasets.base import Dataset, DatasetError, Sequence
-from stt_bench.loop import as_box
+from stt_bench.execution.loop import as_box
 from stt_bench.registry import Registry, RegistryError
-from stt_bench.results import fps_summary
+from stt_bench.results.timing import fps_summary
 from tests.conftest import TOY_PLUGIN, run_cli
 
 
@@ -83,11 +83,11 @@ def test_help_and_report_never_import_torch_or_the_runner(toy_root: Path, tmp_pa
     import sys
 
     _cli(toy_root, tmp_path, "--trackers", "toy-static", "--quiet")
-    code = ("import sys; from stt_bench.cli import main\n"
+    code = ("import sys; from stt_bench.cli.app import main\n"
             "for argv in (['--help'], ['report', '--dataset', 'toy', '--root', sys.argv[1],"
             " '--results', sys.argv[2], '--plugin', sys.argv[3]]):\n"
             "    try:\n        main(argv)\n    except SystemExit:\n        pass\n"
-            "print(sorted(m for m in ('torch', 'stt_bench.runner', 'stt_bench.dask_executor',"
+            "print(sorted(m for m in ('torch', 'stt_bench.execution.runner', 'stt_bench.execution.executors.dask',"
             " 'dask', 'matplotlib.pyplot') if m in sys.modules))")
     proc = subprocess.run([sys.executable, "-c", code, str(toy_root), str(tmp_path),
                            str(TOY_PLUGIN)], capture_output=True, text=True, timeout=120)
@@ -119,7 +119,7 @@ def test_a_hung_or_dying_tracker_is_killed_and_the_run_goes_on(toy_root: Path, t
 def test_a_run_over_the_sequence_timeout_is_killed(toy_registry: Registry, toy_root: Path,
                                                    tmp_path: Path) -> None:
     from stt_bench.datasets.base import Dataset
-    from stt_bench.runner import run_benchmark
+    from stt_bench.execution.runner import run_benchmark
 
     seq = toy_registry.load_dataset("toy", toy_root)["toy00"]  # 12 frames x 0.5 s: 6 s
     with pytest.warns(RuntimeWarning, match=r"toy-sleep failed on toy00: timed out: the run "
@@ -151,7 +151,7 @@ def test_a_leaking_tracker_is_killed_at_the_memory_limit(toy_root: Path, tmp_pat
 
 
 def test_the_default_memory_limit_is_written_down(toy_root: Path, tmp_path: Path) -> None:
-    from stt_bench.watchdog import default_memory_limit
+    from stt_bench.execution.executors.watchdog import default_memory_limit
 
     proc = _cli(toy_root, tmp_path, "--trackers", "toy-static", "--quiet")
     assert proc.returncode == 0, proc.stderr
@@ -161,7 +161,7 @@ def test_the_default_memory_limit_is_written_down(toy_root: Path, tmp_path: Path
 
 
 def test_a_second_run_into_the_same_folder_is_refused(toy_root: Path, tmp_path: Path) -> None:
-    from stt_bench.results import RunLock
+    from stt_bench.results.store import RunLock
 
     with RunLock(tmp_path / "toy"):
         proc = _cli(toy_root, tmp_path, "--trackers", "toy-static", "--quiet")
@@ -177,9 +177,9 @@ def test_a_full_disk_loses_no_completed_result_and_names_the_file(
     import errno
     import os
 
-    import stt_bench.results as results
-    from stt_bench.results import ResultFileError
-    from stt_bench.runner import run_benchmark
+    import stt_bench.results.store as results
+    from stt_bench.execution.runner import run_benchmark
+    from stt_bench.results.store import ResultFileError
 
     real_fsync, calls = os.fsync, [0]
 
@@ -204,8 +204,8 @@ def test_a_full_disk_loses_no_completed_result_and_names_the_file(
 def test_bad_frames_have_defined_outcomes(tmp_path: Path) -> None:
     import cv2
 
-    from stt_bench.datasets.base import read_rgb
-    from stt_bench.loop import FramePrefetcher
+    from stt_bench.execution.loop import FramePrefetcher
+    from stt_bench.media.images import read_rgb
 
     img = (np.arange(40 * 60 * 3) % 251).astype(np.uint8).reshape(40, 60, 3)
     good = tmp_path / "good.jpg"
@@ -243,7 +243,8 @@ def test_report_on_another_datasets_results_suggests_it(toy_root: Path, tmp_path
 
 
 def test_a_tracker_returning_inf_boxes_still_reads_back(tmp_path: Path) -> None:
-    from stt_bench.results import format_boxes, read_boxes
+    from stt_bench.results.parser import read_boxes
+    from stt_bench.results.store import format_boxes
 
     path = tmp_path / "s.txt"
     path.write_text(format_boxes(np.array([[1.0, 2.0, 3.0, 4.0], [np.inf, 2.0, -np.inf, 4.0]])))

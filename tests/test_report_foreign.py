@@ -11,9 +11,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from stt_bench.datasets.base import Dataset, Sequence
-from stt_bench.foreign import find_results, read_mat_result
-from stt_bench.reports import evaluate_results, run_report
-from stt_bench.results import ResultFileError
+from stt_bench.evaluation.scoring import evaluate_results
+from stt_bench.reports import run_report
+from stt_bench.results.discovery import find_results
+from stt_bench.results.matfiles import read_mat_result
+from stt_bench.results.store import ResultFileError
 
 
 def _gt(n: int, x0: float = 10.0) -> np.ndarray:
@@ -148,12 +150,12 @@ def test_the_fast_box_reader_refuses_rows_that_only_add_up_to_four_columns(
         tmp_path: Path) -> None:
     """3 numbers on one line and 5 on the next are 8 numbers, i.e. "2 rows" to a reader that
     only counts; it must be the exact reader's error for line 1."""
-    from stt_bench.foreign import _fast_boxes
+    from stt_bench.results.parser import read_boxes
 
     path = tmp_path / "Seq.txt"
     path.write_text("1,2,3\n4,5,6,7,8\n")
     with pytest.raises(ResultFileError, match=r"Seq\.txt, line 1: expected 4 numbers"):
-        _fast_boxes(path)
+        read_boxes(path)
 
 
 @settings(max_examples=300, deadline=None, derandomize=True,
@@ -165,14 +167,13 @@ def test_the_fast_box_reader_refuses_rows_that_only_add_up_to_four_columns(
        st.sampled_from(["\n", "\r\n", "\n\n", "\x0c"]))
 def test_the_fast_and_the_exact_readers_agree(tmp_path: Path, rows: list[list[str]],
                                               sep: str, newline: str) -> None:
-    """Whatever the text, _fast_boxes (numpy's C parser) gives the boxes or the error that
-    read_boxes (the line-by-line reader with file-and-line messages) gives."""
-    from stt_bench.foreign import _fast_boxes
-    from stt_bench.results import read_boxes
+    """Whatever the text, read_boxes (numpy's C parser) gives the boxes or the error that
+    exact_boxes (the line-by-line reader with file-and-line messages) gives."""
+    from stt_bench.results.parser import exact_boxes, read_boxes
 
     path = tmp_path / "Seq.txt"
     path.write_text(newline.join(sep.join(r) for r in rows), encoding="utf-8")
-    assert _verdict(_fast_boxes, path) == _verdict(read_boxes, path)
+    assert _verdict(read_boxes, path) == _verdict(exact_boxes, path)
 
 
 def test_a_crash_in_the_mat_reader_is_one_error_naming_the_file(
@@ -182,7 +183,7 @@ def test_a_crash_in_the_mat_reader_is_one_error_naming_the_file(
     import os
     import signal
 
-    import stt_bench.foreign as foreign
+    import stt_bench.results.discovery as foreign
 
     def crash(path: Path) -> None:
         os.kill(os.getpid(), signal.SIGSEGV)

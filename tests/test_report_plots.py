@@ -14,7 +14,7 @@ from stt_bench.datasets.base import Dataset, Sequence
 from stt_bench.evaluation import evaluate
 from stt_bench.reports import run_report
 from stt_bench.reports.plots import precision_plot, success_plot, tracker_styles
-from stt_bench.results import ResultStore
+from stt_bench.results.store import ResultStore
 
 cv2 = pytest.importorskip("cv2")
 

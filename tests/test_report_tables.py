@@ -13,7 +13,7 @@ import pytest
 from stt_bench.datasets.base import Dataset, Sequence
 from stt_bench.reports import run_report
 from stt_bench.reports.tables import format_table, table_json
-from stt_bench.results import ResultFileError, ResultStore
+from stt_bench.results.store import ResultFileError, ResultStore
 
 
 def _dataset(n_seq: int = 4) -> Dataset:
@@ -96,7 +96,7 @@ def test_failed_sequences_give_status_1(tmp_path: Path) -> None:
 
 
 def _result(ds: Dataset, root: Path):
-    from stt_bench.reports import evaluate_results
+    from stt_bench.evaluation.scoring import evaluate_results
 
     return evaluate_results(ds, root)[0]
 
@@ -256,14 +256,10 @@ def test_per_sequence_table_without_fps_and_with_the_leader_missing_a_sequence()
 
 def test_vot_per_sequence_table_marks_the_highest_accuracy_and_fewest_failures(
         tmp_path: Path) -> None:
-    from stt_bench.experiments import VotSupervised
-    from stt_bench.reports.vot import (
-        VotEvaluation,
-        VotTracker,
-        format_vot_sequence_table,
-        write_vot_report,
-    )
-    from stt_bench.vot_analysis import ARResult
+    from stt_bench.evaluation.vot import ARResult
+    from stt_bench.evaluation.vot_scoring import VotEvaluation, VotTracker
+    from stt_bench.experiments.vot import VotSupervised
+    from stt_bench.reports.vot import format_vot_sequence_table, write_vot_report
 
     def tracker(name: str, eao: float, per: dict[str, tuple[float, float]]) -> VotTracker:
         ar = [ARResult(a, f, 0.0, 10.0) for a, f in per.values()]

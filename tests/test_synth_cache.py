@@ -306,7 +306,7 @@ def test_the_generator_modules_import_each_other_without_a_circle() -> None:
 def test_dataset_generate_is_the_plugins_own_action(cache_dir: Path, tmp_path: Path,
                                                     monkeypatch: pytest.MonkeyPatch,
                                                     capsys: pytest.CaptureFixture[str]) -> None:
-    from stt_bench.cli import main
+    from stt_bench.cli.app import main
 
     monkeypatch.setattr(cache, "get_preset", lambda name: tiny_preset(name))
     out = tmp_path / "gen"

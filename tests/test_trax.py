@@ -22,8 +22,8 @@ import pytest
 trax = pytest.importorskip("trax")
 pytest.importorskip("trax.client")  # the client half is a submodule
 
+from stt_bench.contract.tracker import TrackerUnavailable, build_params  # noqa: E402
 from stt_bench.registry import Registry  # noqa: E402
-from stt_bench.tracker import TrackerUnavailable, build_params  # noqa: E402
 from tests.conftest import REPO  # noqa: E402
 from tests.targets import translating_sequence  # noqa: E402
 
@@ -40,7 +40,7 @@ from stt_trax.client import (  # noqa: E402
 from stt_trax.config import TraxConfigError, config_files, load_entries  # noqa: E402
 
 PLUGIN_FILE = REPO / "plugins" / "stt_trax" / "plugin.py"
-SERVE = [sys.executable, "-m", "stt_bench.serve"]
+SERVE = [sys.executable, "-m", "stt_bench.trax.serve"]
 N_FRAMES = 12
 
 # A foreign TraX tracker (the shape of a vot-toolkit Python wrapper): path images only; it
@@ -214,7 +214,7 @@ def test_prints_do_not_corrupt_the_protocol_and_errors_reach_the_client(
     frames, gt = sequence
     plugin = tmp_path / "noisy_plugin.py"
     plugin.write_text(NOISY_PLUGIN)
-    command = f"{sys.executable} -m stt_bench.serve --plugin {plugin} --tracker"
+    command = f"{sys.executable} -m stt_bench.trax.serve --plugin {plugin} --tracker"
     noisy = TraxTracker(TraxParams(command=f"{command} noisy", timeout=30), label="trax-noisy")
     try:
         boxes, _ = run(noisy, frames[:4], gt[0])
@@ -436,7 +436,7 @@ def test_vot_toolkit_runs_our_server(tmp_path: Path) -> None:
     """vot-toolkit's own `vot test` (its synthetic sequence, file images) against serve."""
     ini = tmp_path / "trackers.ini"
     ini.write_text("[stt_mosse]\nlabel = stt-bench mosse-np\nprotocol = trax\n"
-                   f"command = {sys.executable} -m stt_bench.serve --tracker mosse-np\n"
+                   f"command = {sys.executable} -m stt_bench.trax.serve --tracker mosse-np\n"
                    "timeout = 60\n")
     proc = subprocess.run([str(VOT_PYTHON.parent / "vot"), "--registry", str(ini), "test",
                            "stt_mosse"], capture_output=True, text=True, timeout=240,

@@ -53,7 +53,7 @@ from stt_dsst.fdsst import _top_eigenvectors
 from stt_dsst.features import fhog, hann
 
 from stt_bench.boxes import initial_box
-from stt_bench.tracker import Tracker
+from stt_bench.contract.tracker import Tracker
 from stt_eco import fourier
 from stt_eco.features import RegionSampler, colour_block, is_grey, load_cn_table, normalise
 from stt_eco.optimize import (

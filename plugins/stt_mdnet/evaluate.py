@@ -39,9 +39,9 @@ def otb_sequences(root: Path, max_frames: int | None = None
 def run_frames(tracker: Any, frames: list[Any], gt0: np.ndarray) -> tuple[np.ndarray, float,
                                                                           float]:
     """Run a tracker over frames (paths, video frames or RGB arrays) in the core's timed loop
-    (:func:`stt_bench.loop.track_frames`): boxes, first-frame s, mean later s."""
-    from stt_bench.datasets.base import read_rgb
-    from stt_bench.loop import track_frames
+    (:func:`stt_bench.execution.loop.track_frames`): boxes, first-frame s, mean later s."""
+    from stt_bench.execution.loop import track_frames
+    from stt_bench.media.images import read_rgb
 
     # decoded lazily, outside the timed calls
     images = (f if isinstance(f, np.ndarray) else read_rgb(f) for f in frames)

@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 
 from stt_bench.boxes import initial_box
-from stt_bench.tracker import Tracker
+from stt_bench.contract.tracker import Tracker
 
 __all__ = ["AVAILABLE", "BACKEND", "ModelFileTracker", "OpenCVTracker", "TRACKER_CLASSES"]
 

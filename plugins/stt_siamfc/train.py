@@ -41,7 +41,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from stt_bench.training import command_line, plot_log, write_rows
+from stt_bench.contract.training import command_line, plot_log, write_rows
 from stt_siamfc.config import SiamFCParams
 from stt_siamfc.tracker import SiamFCTracker, crop_square
 from stt_siamfc.weights import save_head
@@ -242,7 +242,7 @@ class _Trainer:
     def evaluate(self, root: Path, frames: int, weights: str) -> float:
         from stt_bench.datasets.otb import load_otb
         from stt_bench.evaluation import sequence_curves
-        from stt_bench.loop import track_frames
+        from stt_bench.execution.loop import track_frames
 
         aucs = []
         params = dataclasses.replace(self.p, weights=weights)

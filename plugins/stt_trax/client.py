@@ -51,7 +51,8 @@ from typing import Any, Literal, TypeVar
 
 import numpy as np
 
-from stt_bench.serve import (
+from stt_bench.contract.tracker import Tracker, UpdateResult
+from stt_bench.trax.serve import (
     PROP_BOX,
     PROP_CONFIDENCE,
     PROP_SEED,
@@ -61,7 +62,6 @@ from stt_bench.serve import (
     region_to_box,
     text_to_box,
 )
-from stt_bench.tracker import Tracker, UpdateResult
 
 __all__ = ["TraxError", "TraxParams", "TraxTimeout", "TraxTracker", "command_problem"]
 

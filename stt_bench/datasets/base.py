@@ -9,37 +9,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from stt_bench.errors import DatasetError
+
 if TYPE_CHECKING:
-    from stt_bench.datasets.video import VideoFrame, VideoFrames
+    from stt_bench.media.video import VideoFrames
+from stt_bench.media.images import read_rgb
 
-__all__ = ["Dataset", "DatasetError", "DatasetSpec", "Sequence", "read_rgb"]
+__all__ = ["Dataset", "DatasetError", "DatasetSpec", "Sequence"]
 
-
-class DatasetError(ValueError):
-    """Bad dataset input: the message names the file (and line) and what was expected."""
-
-
-def read_rgb(path: Path | VideoFrame) -> np.ndarray:
-    """Decode one frame as an H x W x 3 uint8 RGB array, or raise DatasetError naming it."""
-    reader = getattr(path, "read_rgb", None)
-    if reader is not None:  # a frame of a video file (datasets/video.py): it decodes itself
-        return reader()
-    import cv2  # local: keeps `import stt_bench` light
-
-    try:
-        data = np.fromfile(str(path), dtype=np.uint8)
-    except OSError as exc:
-        raise DatasetError(f"{path}: cannot read image ({exc.strerror or exc})") from None
-    # A JPEG cut short still decodes (libjpeg fills the rest with grey and only warns on
-    # stderr): silent garbage, so a missing end-of-image marker is an error.
-    if data[:2].tobytes() == b"\xff\xd8" and b"\xff\xd9" not in data[-64:].tobytes():
-        raise DatasetError(f"{path}: truncated JPEG (no end-of-image marker); re-extract the "
-                           "frame")
-    # Grey and 16-bit images are read as 8-bit RGB (IMREAD_COLOR), the trackers' contract.
-    image = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
-    if image is None:
-        raise DatasetError(f"{path}: cannot decode image (missing, empty or not an image file)")
-    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
 
 
 @dataclass
@@ -48,7 +25,7 @@ class Sequence:
 
     ``ground_truth`` is N x 4 float64 ``[x, y, w, h]`` (NaN rows: target absent); ``frames``
     lists the N image files in order (empty for an annotation-only sequence, which can be
-    evaluated but not run), or a :class:`~stt_bench.datasets.video.VideoFrames` when the
+    evaluated but not run), or a :class:`~stt_bench.media.video.VideoFrames` when the
     frames are those of a video file. ``frame_attributes`` maps an attribute code to an
     N-long bool array where per-frame labels are known. ``init_omit`` holds 1-based,
     inclusive frame intervals (relative to this sequence's first frame) never used to start a
@@ -81,6 +58,13 @@ class Sequence:
             raise DatasetError(f"sequence {self.name!r} has ground truth but no images: "
                                "it can be evaluated (`stt-bench report`) but not run")
         return read_rgb(self.frames[index])
+
+    def frame_size(self) -> tuple[int, int]:
+        """(width, height) of the images: :attr:`image_size`, or the first frame's."""
+        if self.image_size is not None:
+            return self.image_size
+        h, w = self.frame(0).shape[:2]
+        return w, h
 
     @property
     def init_box(self) -> np.ndarray:

@@ -10,6 +10,7 @@ from __future__ import annotations
 from functools import partial
 from pathlib import Path
 
+from stt_bench.contract.hookspecs import hookimpl
 from stt_bench.datasets.base import Dataset, DatasetError, DatasetSpec
 from stt_bench.datasets.config import (
     BUILTIN,
@@ -19,7 +20,6 @@ from stt_bench.datasets.config import (
     require_root,
     resolve_root,
 )
-from stt_bench.hookspecs import hookimpl
 
 __all__ = ["DESCRIPTIONS", "load_layout", "stt_bench_datasets"]
 

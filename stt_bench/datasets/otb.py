@@ -38,7 +38,7 @@ from stt_bench.datasets.fileio import (
 )
 from stt_bench.datasets.otb100_table import OTB_ATTRIBUTES, Otb100Entry, is_otb100_folder
 from stt_bench.datasets.otb100_table import lookup_folder as _table_entry
-from stt_bench.datasets.video import VideoFrames, find_video, video_frames_for
+from stt_bench.media.video import VideoFrames, find_video, video_frames_for
 
 __all__ = [
     "FRAME_ATTRIBUTES_FILE",

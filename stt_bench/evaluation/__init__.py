@@ -22,12 +22,7 @@ from stt_bench.evaluation.aggregation import (
     evaluate_tracker,
     padding_rule,
 )
-from stt_bench.evaluation.metrics import (
-    OP_THRESHOLDS,
-    frame_errors,
-    prepare_boxes,
-    sequence_curves,
-)
+from stt_bench.evaluation.metrics import OP_THRESHOLDS, frame_errors, prepare_boxes, sequence_curves
 from stt_bench.evaluation.presets import (
     DEFAULT_RESAMPLES,
     DEFAULT_SEED,

@@ -16,8 +16,8 @@ from stt_bench.boxes import invalid
 from stt_bench.datasets.base import Dataset
 from stt_bench.evaluation.metrics import (
     OP_THRESHOLDS,
-    _count_greater,
-    _count_leq,
+    count_greater,
+    count_leq,
     frame_errors,
     prepare_boxes,
 )
@@ -27,10 +27,10 @@ from stt_bench.evaluation.presets import (
     NORM_SCORE_AT,
     NORM_THRESHOLDS,
     Preset,
-    _preset,
     precision_thresholds,
+    preset_named,
 )
-from stt_bench.evaluation.significance import Significance, significance
+from stt_bench.evaluation.significance import Significance, bootstrap_difference
 
 # ----------------------------------------------------------------------------- results
 
@@ -137,7 +137,7 @@ class PaddingWarning(UserWarning):
 
 def padding_rule(preset: str | Preset, rows: int) -> str:
     """How ``preset`` completes a result ``rows`` short, in words."""
-    p = _preset(preset)
+    p = preset_named(preset)
     if p.pad == "nan":
         how = ("NaN rows, which repair to the previous box" if p.repair == "otb"
                else "NaN rows (not repaired: they score as misses)")
@@ -192,7 +192,7 @@ class DatasetIndex:
     @classmethod
     def build(cls, dataset: Dataset, preset: str | Preset = "otb",
               precision_threshold: float | None = None) -> DatasetIndex:
-        p = _preset(preset)
+        p = preset_named(preset)
         thr = float(dataset.precision_threshold if precision_threshold is None
                     else precision_threshold)
         if not thr >= 0:
@@ -342,12 +342,12 @@ def evaluate_tracker(index: DatasetIndex, tname: str,
 
         lengths = np.bincount(owner, weights=seg_len, minlength=s_count).astype(np.intp)
         denom = np.maximum(lengths, 1)[:, None].astype(np.float64)
-        succ = pooled(_count_greater(iou, seg, n_seg, p.success_thresholds)) / denom
-        prec = pooled(_count_leq(cle, seg, n_seg, pthr)) / denom
-        norm = pooled(_count_leq(ncle, seg, n_seg, NORM_THRESHOLDS)) / denom
+        succ = pooled(count_greater(iou, seg, n_seg, p.success_thresholds)) / denom
+        prec = pooled(count_leq(cle, seg, n_seg, pthr)) / denom
+        norm = pooled(count_leq(ncle, seg, n_seg, NORM_THRESHOLDS)) / denom
         hits = np.bincount(seg, weights=(cle <= thr), minlength=n_seg)
         prec_at = pooled(hits) / denom[:, 0]
-        op_at = pooled(_count_greater(iou, seg, n_seg, OP_THRESHOLDS)) / denom
+        op_at = pooled(count_greater(iou, seg, n_seg, OP_THRESHOLDS)) / denom
     else:
         invalid_boxes = 0
         lengths = np.zeros(0, dtype=np.intp)
@@ -377,3 +377,35 @@ def evaluate_tracker(index: DatasetIndex, tname: str,
         invalid_boxes=invalid_boxes,
         fps=float(fvals.mean()) if fvals.size else math.nan,
     )
+
+
+def significance(result: EvaluationResult, resamples: int, seed: int
+                 ) -> dict[str, Significance | None]:
+    """Each tracker against the best (by AUC) over their common sequences; None for the
+    best itself and for a tracker with no sequence in common."""
+    best = result.best
+    out: dict[str, Significance | None] = {}
+    if best is None:
+        return {n: None for n in result.trackers}
+    ref = result.trackers[best]
+    ref_pos = {s: i for i, s in enumerate(ref.sequences)}
+    ref_auc = ref.sequence_auc()
+    for name, t in result.trackers.items():
+        if name == best:
+            out[name] = None
+            continue
+        common = [(i, ref_pos[s]) for i, s in enumerate(t.sequences) if s in ref_pos]
+        if not common:
+            out[name] = None
+            continue
+        mine, theirs = (np.array(c, dtype=np.intp) for c in zip(*common, strict=True))
+        diffs = np.stack([t.sequence_auc()[mine] - ref_auc[theirs],
+                          t.precision_at[mine] - ref.precision_at[theirs]])
+        mean, low, high = bootstrap_difference(diffs, resamples, seed)
+        out[name] = Significance(
+            reference=best, n_sequences=len(common),
+            auc_diff=float(mean[0]), auc_low=float(low[0]), auc_high=float(high[0]),
+            precision_diff=float(mean[1]), precision_low=float(low[1]),
+            precision_high=float(high[1]),
+        )
+    return out

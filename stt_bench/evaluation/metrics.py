@@ -10,7 +10,7 @@ import numpy as np
 
 from stt_bench.boxes import centers
 from stt_bench.boxes import iou as box_iou
-from stt_bench.evaluation.presets import NORM_THRESHOLDS, Preset, _preset, precision_thresholds
+from stt_bench.evaluation.presets import NORM_THRESHOLDS, Preset, precision_thresholds, preset_named
 
 #: OP50 / OP75: the fraction of frames whose IoU exceeds these (counted at the thresholds
 #: themselves, not read off a preset's success curve, whose thresholds may be others).
@@ -37,7 +37,7 @@ def prepare_boxes(pred: np.ndarray, gt: np.ndarray, preset: str | Preset = "otb"
     ``pred`` and ``gt`` are N x 4 (already the same length); ``starts`` marks the first row of
     each sequence when several are concatenated (default: row 0 only).
     """
-    p = _preset(preset)
+    p = preset_named(preset)
     pred = np.array(pred, dtype=np.float64, copy=True).reshape(-1, 4)
     gt = np.asarray(gt, dtype=np.float64).reshape(-1, 4)
     if starts is None:
@@ -71,7 +71,7 @@ def frame_errors(pred: np.ndarray, gt: np.ndarray, preset: str | Preset = "otb"
     Invalid ground-truth frames get IoU -1 (a miss for every success threshold) and the
     preset's invalid centre error (OTB: -1, a hit for every precision threshold).
     """
-    p = _preset(preset)
+    p = preset_named(preset)
     pred = np.asarray(pred, dtype=np.float64).reshape(-1, 4)
     gt = np.asarray(gt, dtype=np.float64).reshape(-1, 4)
     iou = box_iou(pred, gt, p.iou_form)
@@ -91,7 +91,7 @@ def frame_errors(pred: np.ndarray, gt: np.ndarray, preset: str | Preset = "otb"
 
 # ----------------------------------------------------------------------------- curves
 
-def _count_greater(values: np.ndarray, seg: np.ndarray, n_seg: int,
+def count_greater(values: np.ndarray, seg: np.ndarray, n_seg: int,
                    thr: np.ndarray) -> np.ndarray:
     """counts[s, j] = #{values > thr[j]} within segment s (NaN never counts)."""
     t = thr.size
@@ -101,7 +101,7 @@ def _count_greater(values: np.ndarray, seg: np.ndarray, n_seg: int,
     return np.cumsum(hist[:, ::-1], axis=1)[:, ::-1][:, 1:]
 
 
-def _count_leq(values: np.ndarray, seg: np.ndarray, n_seg: int,
+def count_leq(values: np.ndarray, seg: np.ndarray, n_seg: int,
                thr: np.ndarray) -> np.ndarray:
     """counts[s, j] = #{values <= thr[j]} within segment s (NaN never counts)."""
     t = thr.size
@@ -118,7 +118,7 @@ def sequence_curves(pred: np.ndarray, gt: np.ndarray, preset: str | Preset = "ot
     ``pred`` must have as many rows as ``gt`` (use :func:`evaluate` for padding rules).
     Returns the three curves, their thresholds and the sequence's AUC and precision score.
     """
-    p = _preset(preset)
+    p = preset_named(preset)
     gt = np.asarray(gt, dtype=np.float64).reshape(-1, 4)
     pred = np.asarray(pred, dtype=np.float64).reshape(-1, 4)
     if pred.shape != gt.shape:
@@ -128,9 +128,9 @@ def sequence_curves(pred: np.ndarray, gt: np.ndarray, preset: str | Preset = "ot
     seg = np.zeros(len(gt), dtype=np.intp)
     n = max(len(gt), 1)
     pthr = precision_thresholds(precision_threshold)
-    succ = _count_greater(iou, seg, 1, p.success_thresholds)[0] / n
-    prec = _count_leq(cle, seg, 1, pthr)[0] / n
-    norm = _count_leq(ncle, seg, 1, NORM_THRESHOLDS)[0] / n
+    succ = count_greater(iou, seg, 1, p.success_thresholds)[0] / n
+    prec = count_leq(cle, seg, 1, pthr)[0] / n
+    norm = count_leq(ncle, seg, 1, NORM_THRESHOLDS)[0] / n
     return {
         "success_thresholds": p.success_thresholds.copy(), "success_curve": succ,
         "precision_thresholds": pthr, "precision_curve": prec,

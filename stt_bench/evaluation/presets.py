@@ -96,7 +96,7 @@ PRESETS: dict[str, Preset] = {
 }
 
 
-def _preset(preset: str | Preset) -> Preset:
+def preset_named(preset: str | Preset) -> Preset:
     if isinstance(preset, Preset):
         return preset
     try:

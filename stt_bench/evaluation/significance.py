@@ -3,14 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from stt_bench.evaluation.presets import DEFAULT_RESAMPLES, DEFAULT_SEED
-
-if TYPE_CHECKING:
-    from stt_bench.evaluation.aggregation import EvaluationResult
 
 
 @dataclass(frozen=True)
@@ -64,35 +60,3 @@ def bootstrap_difference(diff: np.ndarray, resamples: int = DEFAULT_RESAMPLES,
     means = (d @ counts.T) / n  # (..., resamples)
     low, high = np.percentile(means, [100 * alpha, 100 * (1 - alpha)], axis=-1)
     return d.mean(axis=-1), low, high
-
-
-def significance(result: EvaluationResult, resamples: int, seed: int
-                 ) -> dict[str, Significance | None]:
-    """Each tracker against the best (by AUC) over their common sequences; None for the
-    best itself and for a tracker with no sequence in common."""
-    best = result.best
-    out: dict[str, Significance | None] = {}
-    if best is None:
-        return {n: None for n in result.trackers}
-    ref = result.trackers[best]
-    ref_pos = {s: i for i, s in enumerate(ref.sequences)}
-    ref_auc = ref.sequence_auc()
-    for name, t in result.trackers.items():
-        if name == best:
-            out[name] = None
-            continue
-        common = [(i, ref_pos[s]) for i, s in enumerate(t.sequences) if s in ref_pos]
-        if not common:
-            out[name] = None
-            continue
-        mine, theirs = (np.array(c, dtype=np.intp) for c in zip(*common, strict=True))
-        diffs = np.stack([t.sequence_auc()[mine] - ref_auc[theirs],
-                          t.precision_at[mine] - ref.precision_at[theirs]])
-        mean, low, high = bootstrap_difference(diffs, resamples, seed)
-        out[name] = Significance(
-            reference=best, n_sequences=len(common),
-            auc_diff=float(mean[0]), auc_low=float(low[0]), auc_high=float(high[0]),
-            precision_diff=float(mean[1]), precision_low=float(low[1]),
-            precision_high=float(high[1]),
-        )
-    return out

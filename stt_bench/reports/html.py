@@ -9,15 +9,15 @@ from pathlib import Path
 from stt_bench.evaluation import EvaluationResult
 from stt_bench.reports.tables import (
     INCOMPLETE_MARK,
-    _display,
-    _headers,
-    _tracker_label,
     caption,
+    display_value,
     footnotes,
     sequence_table,
+    table_headers,
     table_rows,
+    tracker_label,
 )
-from stt_bench.results import atomic_write_text
+from stt_bench.results.store import atomic_write_text
 
 __all__ = ["experiment_links", "write_index"]
 
@@ -77,7 +77,7 @@ def _sequence_section(result: EvaluationResult) -> str:
     if not table["rows"]:
         return ""
     k = len(table["headers"])
-    groups = "".join(f'<th class="group" colspan="{k}">{e(_tracker_label(result, n))}</th>'
+    groups = "".join(f'<th class="group" colspan="{k}">{e(tracker_label(result, n))}</th>'
                      for n in table["trackers"])
     heads = "".join(f"<th>{e(h)}</th>" for h in table["headers"]) * len(table["trackers"])
     body = "".join(
@@ -97,11 +97,11 @@ def write_index(result: EvaluationResult, out: Path, figures: list[Path],
     ``pages`` (title, folder) are the report's experiments, ``here`` this page's folder."""
     e = html.escape
     rows = table_rows(result)
-    head = "".join(f"<th>{e(h)}</th>" for h in _headers(result))
+    head = "".join(f"<th>{e(h)}</th>" for h in table_headers(result))
     body = []
     for row in rows:
         cls = ' class="incomplete"' if row["incomplete"] else ""
-        cells = "".join(f"<td>{e(c)}</td>" for c in _display(result, row))
+        cells = "".join(f"<td>{e(c)}</td>" for c in display_value(result, row))
         body.append(f"<tr{cls}>{cells}</tr>")
     notes = "".join(f"<li>{e(n)}</li>" for n in footnotes(result))
     warn = "".join(f"<li>{e(w)}</li>" for w in result.warnings)

@@ -24,7 +24,7 @@ import matplotlib
 import numpy as np
 
 from stt_bench.evaluation import EvaluationResult, Scores
-from stt_bench.results import atomic_write_text
+from stt_bench.results.store import atomic_write_text
 
 if TYPE_CHECKING:  # imported when drawing: a report whose figures are up to date needs none
     from matplotlib.axes import Axes
@@ -43,7 +43,7 @@ __all__ = [
     "write_plots",
 ]
 
-_RC = {"text.usetex": False, "font.family": "DejaVu Sans", "font.size": 9,
+PLOT_STYLE = {"text.usetex": False, "font.family": "DejaVu Sans", "font.size": 9,
        "axes.titlesize": 10, "legend.fontsize": 7.5, "pdf.fonttype": 42}
 _LINESTYLES = ("-", "--", "-.", ":")
 
@@ -124,7 +124,7 @@ def _code_digest() -> str:
 def figure_digest(data: Any) -> str:
     """The digest of a figure's data, with what else decides its pixels: the format
     constant, the drawing code, matplotlib's version and the rc settings."""
-    doc = [FIGURES_FORMAT, _code_digest(), matplotlib.__version__, _RC, _canon(data)]
+    doc = [FIGURES_FORMAT, _code_digest(), matplotlib.__version__, PLOT_STYLE, _canon(data)]
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 
@@ -280,7 +280,7 @@ def _draw_curves(ax: Axes, data: dict[str, Any], legend: bool) -> Axes:
 def _curve_plot(result: EvaluationResult, ax: Axes | None, group: tuple[str, str] | None,
                 styles: dict[str, dict[str, Any]] | None, legend: bool, kind: str) -> Axes:
     """The body shared by the success and precision plots; ``kind`` picks the curve."""
-    with matplotlib.rc_context(_RC):
+    with matplotlib.rc_context(PLOT_STYLE):
         if ax is None:  # a caller's own plot (a notebook): pyplot, in the caller's backend
             import matplotlib.pyplot as plt
 
@@ -306,7 +306,7 @@ def precision_plot(result: EvaluationResult, ax: Axes | None = None,
 
 def _render_panels(data: dict[str, Any]) -> Figure:
     """One row of full-size panels (the overall plots, a subset's pair)."""
-    with matplotlib.rc_context(_RC):
+    with matplotlib.rc_context(PLOT_STYLE):
         fig, axes = new_figure(1, len(data["panels"]), figsize=data["figsize"], squeeze=False)
         for ax, panel in zip(axes.flat, data["panels"], strict=True):
             _draw_curves(ax, panel, legend=True)
@@ -342,7 +342,7 @@ def _render_grid(data: dict[str, Any]) -> Figure:
     kind = data["kind"]
     cols = min(4, len(panels))
     rows = int(math.ceil(len(panels) / cols))
-    with matplotlib.rc_context(_RC):
+    with matplotlib.rc_context(PLOT_STYLE):
         n_trk = data["n_trackers"]
         legend_h = (0.17 * math.ceil(n_trk / 6) + 0.2) if n_trk > 12 else 0.0
         fig, axes = new_figure(rows, cols, figsize=(3.6 * cols, 3.2 * rows + legend_h),
@@ -444,7 +444,7 @@ def _eao_data(result: Any) -> dict[str, Any]:
 
 
 def _render_eao(data: dict[str, Any]) -> Figure:
-    with matplotlib.rc_context(_RC):
+    with matplotlib.rc_context(PLOT_STYLE):
         fig, ax = new_figure(figsize=(4.6, 3.4))
         ax.axvspan(*data["span"], color="0.92", zorder=0)
         for line in data["lines"]:
@@ -460,7 +460,7 @@ def _render_eao(data: dict[str, Any]) -> Figure:
 
 def eao_plot(result: Any, out: Path) -> list[Path]:
     """VOT's expected-average-overlap curve per tracker, the EAO interval shaded; legend
-    ``name [eao]`` sorted by EAO (``result``: a :class:`stt_bench.reports.vot.VotEvaluation`).
+    ``name [eao]`` sorted by EAO (``result``: a :class:`stt_bench.evaluation.vot_scoring.VotEvaluation`).
     Kept as it is when its data is unchanged since the last report into ``out``."""
     cache = FigureCache(Path(out))
     paths = cache.draw("eao", _eao_data(result), _render_eao)

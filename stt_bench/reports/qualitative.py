@@ -20,7 +20,7 @@ import numpy as np
 from stt_bench.datasets.base import Dataset, DatasetError, Sequence
 from stt_bench.evaluation import EvaluationResult
 from stt_bench.reports.plots import (
-    _RC,
+    PLOT_STYLE,
     FigureCache,
     figure_digest,
     new_figure,
@@ -125,7 +125,7 @@ def _render_strip(data: dict[str, Any], dataset: Dataset) -> Figure:
     aspects = [row["aspect"] for row in data["rows"]]
     legend_h = 0.5
     height = sum(3.3 * a for a in aspects) + 0.25 * rows + legend_h
-    with matplotlib.rc_context(_RC):
+    with matplotlib.rc_context(PLOT_STYLE):
         fig, axes = new_figure(rows, cols, figsize=(3.3 * cols, height), squeeze=False,
                                gridspec_kw={"height_ratios": aspects})
         for r, row in enumerate(data["rows"]):

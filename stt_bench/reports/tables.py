@@ -91,14 +91,14 @@ def table_rows(result: EvaluationResult) -> list[dict[str, Any]]:
     return rows
 
 
-def _headers(result: EvaluationResult) -> list[str]:
+def table_headers(result: EvaluationResult) -> list[str]:
     thr = _thr(result)
     return ["Tracker", "Success AUC (%)", f"Precision@{thr}px (%)", "FPS",
             "Norm. precision (%)", "OP50 (%)", "Sequences", "Failed",
             "ΔAUC vs best [95% CI]", f"ΔP@{thr} vs best [95% CI]", *result.extra_columns]
 
 
-def _display(result: EvaluationResult, row: dict[str, Any]) -> list[str]:
+def display_value(result: EvaluationResult, row: dict[str, Any]) -> list[str]:
     n_all = result.n_dataset_sequences
     name = row["tracker"] + (INCOMPLETE_MARK if row["incomplete"] else "")
     return [name, _pct(row["success_auc"]), _pct(row["precision"]), _fps(row["fps"]),
@@ -151,12 +151,12 @@ def _list(names: list[str], limit: int = 8) -> str:
 
 
 def table_markdown(result: EvaluationResult) -> str:
-    headers = _headers(result)
+    headers = table_headers(result)
     lines = [f"**{caption(result)}**", "",
              "| " + " | ".join(headers) + " |",
              "|" + "|".join(["---"] + ["---:"] * (len(headers) - 1)) + "|"]
     for row in table_rows(result):
-        lines.append("| " + " | ".join(_display(result, row)) + " |")
+        lines.append("| " + " | ".join(display_value(result, row)) + " |")
     notes = footnotes(result)
     if notes:
         lines.append("")
@@ -332,7 +332,7 @@ def sequence_table(result: EvaluationResult) -> dict[str, Any]:
             "headers": [names[k] for k in columns], "rows": rows}
 
 
-def _tracker_label(result: EvaluationResult, name: str) -> str:
+def tracker_label(result: EvaluationResult, name: str) -> str:
     t = result.trackers[name]
     return name + (INCOMPLETE_MARK if t.overall.n_sequences < result.n_dataset_sequences
                    else "")
@@ -341,7 +341,7 @@ def _tracker_label(result: EvaluationResult, name: str) -> str:
 def table_sequences_markdown(result: EvaluationResult) -> str:
     """Rows = sequences, per tracker its AUC, precision (and FPS); each row's best in bold."""
     table = sequence_table(result)
-    headers = ["Sequence"] + [f"{_tracker_label(result, n)} {h}" for n in table["trackers"]
+    headers = ["Sequence"] + [f"{tracker_label(result, n)} {h}" for n in table["trackers"]
                               for h in table["headers"]]
     lines = [f"**Per-sequence scores: {caption(result)}**", "",
              "| " + " | ".join(headers) + " |",
@@ -350,7 +350,7 @@ def table_sequences_markdown(result: EvaluationResult) -> str:
         lines.append("| " + " | ".join([seq] + [f"**{text}**" if best else text
                                                 for _, text, best in cells]) + " |")
     note = "The best score of each row in bold; – = no score (missing, failed or not measured)"
-    if any(_tracker_label(result, n) != n for n in table["trackers"]):
+    if any(tracker_label(result, n) != n for n in table["trackers"]):
         note += (f"; {INCOMPLETE_MARK} = scored over fewer sequences than the dataset has "
                  "(see table.md)")
     lines += ["", note + "."]
@@ -362,7 +362,7 @@ def table_sequences_latex(result: EvaluationResult) -> str:
     table = sequence_table(result)
     k = len(table["headers"])
     group = [rf"\multicolumn{{{k}}}{{c}}{{{_tex(n)}"
-             + (r"$^{*}$" if _tracker_label(result, n) != n else "") + "}"
+             + (r"$^{*}$" if tracker_label(result, n) != n else "") + "}"
              for n in table["trackers"]]
     rules = " ".join(rf"\cmidrule(lr){{{2 + i * k}-{1 + (i + 1) * k}}}"
                      for i in range(len(table["trackers"])))
@@ -376,7 +376,7 @@ def table_sequences_latex(result: EvaluationResult) -> str:
     cap = (f"Per-sequence scores: {what} on {_tex(result.dataset)}, preset "
            f"{_tex(result.preset)}, AUC and precision at {_thr(result)} px in \\%; the best "
            "of each row in bold.")
-    if any(_tracker_label(result, n) != n for n in table["trackers"]):
+    if any(tracker_label(result, n) != n for n in table["trackers"]):
         cap += r" $^{*}$Scored over fewer sequences than the dataset has."
     return "\n".join([
         r"\begin{table}[t]", r"\centering", r"\caption{" + cap + "}",

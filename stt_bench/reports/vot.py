@@ -1,7 +1,7 @@
 """The ``vot-supervised`` report: accuracy, robustness and EAO per tracker, as vot-toolkit.
 
 Reads ``<results>/<dataset>/<tracker>/vot-supervised/<seq>/<seq>_NNN.txt`` (the toolkit's own
-layout and text format), scores it with :mod:`stt_bench.vot_analysis` (checked against
+layout and text format), scores it with :mod:`stt_bench.evaluation.vot` (checked against
 vot-toolkit 0.9.0), and writes a table, a per-sequence table, the EAO curve plot and an
 index.html. Differences to the best tracker (by EAO) in per-sequence accuracy and failures
 come with a paired bootstrap interval over sequences, as the OPE tables.
@@ -13,123 +13,12 @@ import html
 import io
 import json
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
-import numpy as np
+from stt_bench.evaluation.vot_scoring import VotEvaluation
+from stt_bench.results.store import atomic_write_text
 
-from stt_bench import vot_analysis as va
-from stt_bench.datasets.base import Dataset
-from stt_bench.evaluation import bootstrap_difference
-from stt_bench.experiments import VotSupervised
-from stt_bench.results import ResultStore, atomic_write_text, fps_summary
-
-__all__ = ["VotEvaluation", "VotTracker", "evaluate_vot", "format_vot_sequence_table",
-           "format_vot_table", "vot_sequence_rows", "write_vot_report"]
-
-
-@dataclass
-class VotTracker:
-    """One tracker's supervised runs, scored."""
-
-    name: str
-    sequences: list[str]
-    per_sequence: list[va.ARResult]
-    overall: va.ARResult
-    eao: float
-    eao_curve: np.ndarray
-    fps: float
-    failed: list[str] = field(default_factory=list)
-    missing: list[str] = field(default_factory=list)
-
-
-@dataclass
-class VotEvaluation:
-    dataset: str
-    n_sequences: int
-    experiment: VotSupervised
-    trackers: dict[str, VotTracker]
-    #: tracker -> (Δaccuracy mean, low, high, Δfailures mean, low, high) vs the best by EAO
-    significance: dict[str, tuple[float, ...] | None] = field(default_factory=dict)
-
-    def ranking(self) -> list[str]:
-        return sorted(self.trackers, key=lambda n: (-_finite(self.trackers[n].eao), n))
-
-
-def _finite(v: float) -> float:
-    return v if math.isfinite(v) else -math.inf
-
-
-def _bounds(seq: Any) -> tuple[int, int]:
-    if seq.image_size is not None:
-        return seq.image_size
-    h, w = seq.frame(0).shape[:2]
-    return w, h
-
-
-def evaluate_vot(dataset: Dataset, results_dir: Path, experiment: VotSupervised,
-                 trackers: list[str] | None = None) -> VotEvaluation:
-    """Score every tracker whose supervised runs are under ``results_dir``."""
-    store = ResultStore(Path(results_dir))
-    names = trackers if trackers is not None else store.trackers(dataset.name)
-    out: dict[str, VotTracker] = {}
-    for name in names:
-        if not (store.tracker_dir(dataset.name, name) / experiment.folder).is_dir():
-            continue
-        seqs, per_seq, trajs, gts, bounds, speeds = [], [], [], [], [], []
-        failed, missing = [], []
-        for seq in dataset:
-            runs = []
-            for index in range(1, experiment.repetitions + 1):
-                path = store.run_path(dataset.name, name, seq.name, experiment.folder, index)
-                if store.run_path(dataset.name, name, seq.name, experiment.folder, index,
-                                  ".error").is_file():
-                    failed.append(seq.name)
-                    break
-                if not path.is_file():
-                    break
-                runs.append(va.read_vot_trajectory(path))
-                times = store.run_path(dataset.name, name, seq.name, experiment.folder, index,
-                                       "_time.value")
-                if times.is_file():
-                    speeds.append(fps_summary(va.read_vot_times(times))["fps"])
-            if len(runs) < experiment.repetitions:
-                if seq.name not in failed:
-                    missing.append(seq.name)
-                continue
-            gt = np.asarray(seq.ground_truth, dtype=np.float64)
-            bd = _bounds(seq)
-            seqs.append(seq.name)
-            per_seq.append(va.sequence_ar(runs, gt, burnin=experiment.burnin, bounds=bd))
-            trajs += runs
-            gts += [gt] * len(runs)
-            bounds += [bd] * len(runs)
-        if not seqs:
-            continue
-        curve = va.eao_curve(trajs, gts, bounds)
-        finite = [s for s in speeds if math.isfinite(s)]
-        out[name] = VotTracker(
-            name, seqs, per_seq, va.average_ar(per_seq),
-            va.eao_score(curve, experiment.eao_low, experiment.eao_high), curve,
-            float(np.mean(finite)) if finite else math.nan, failed, missing)
-    result = VotEvaluation(dataset.name, len(dataset), experiment, out)
-    ranked = result.ranking()
-    if ranked:
-        ref = out[ranked[0]]
-        pos = {s: i for i, s in enumerate(ref.sequences)}
-        for name, t in out.items():
-            common = [(i, pos[s]) for i, s in enumerate(t.sequences) if s in pos]
-            if name == ref.name or not common:
-                result.significance[name] = None
-                continue
-            diffs = np.array([[t.per_sequence[i].accuracy - ref.per_sequence[j].accuracy
-                               for i, j in common],
-                              [t.per_sequence[i].failures - ref.per_sequence[j].failures
-                               for i, j in common]])
-            mean, low, high = bootstrap_difference(diffs)
-            result.significance[name] = (mean[0], low[0], high[0], mean[1], low[1], high[1])
-    return result
+__all__ = ["HEADERS", "SEQUENCE_HEADERS", "caption", "format_vot_sequence_table", "format_vot_table", "vot_sequence_rows", "write_vot_report"]
 
 
 def _rows(result: VotEvaluation) -> list[list[str]]:

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from stt_bench.evaluation import DatasetIndex, TrackerEvaluation
-from stt_bench.foreign import TrackerResults
+from stt_bench.results.discovery import TrackerResults
 
 __all__ = ["EvaluationCache", "cache_enabled"]
 
@@ -40,11 +40,12 @@ MAX_ENTRIES = 2000  # beyond this the least recently used half is removed
 ENV_ROOT = "STT_BENCH_CACHE"
 ENV_SWITCH = "STT_BENCH_EVAL_CACHE"
 
-_HERE = Path(__file__).resolve().parent
+_HERE = Path(__file__).resolve().parent.parent  # the stt_bench package
 #: the modules whose code decides what is cached
 _SOURCES = ("evaluation/__init__.py", "evaluation/aggregation.py", "evaluation/metrics.py",
-            "evaluation/presets.py", "evaluation/significance.py", "foreign.py", "results.py",
-            "boxes.py", "result_cache.py", "reports/__init__.py")
+            "evaluation/presets.py", "evaluation/significance.py", "evaluation/scoring.py",
+            "evaluation/cache.py", "results/discovery.py", "results/parser.py",
+            "results/store.py", "results/timing.py", "boxes.py")
 _code_digest: str | None = None
 
 

@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from stt_bench.contract.tracker import Tracker
 from stt_bench.datasets.base import Sequence
-from stt_bench.tracker import Tracker
 
 __all__ = ["FramePrefetcher", "TrackOutput", "TrackerError", "as_box", "timed_init",
            "timed_update", "track_frames", "track_sequence"]

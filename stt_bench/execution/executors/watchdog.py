@@ -35,16 +35,10 @@ from multiprocessing.connection import Connection, Pipe, wait
 from pathlib import Path
 from typing import Any
 
-from stt_bench.runner import (
-    Executor,
-    JobOutcome,
-    JobSpec,
-    RunError,
-    compute_job,
-    configure_threads,
-    store_job,
-    where_am_i,
-)
+from stt_bench.errors import RunError
+from stt_bench.execution.executors.base import Executor
+from stt_bench.execution.jobs import JobOutcome, JobSpec, compute_job, store_job
+from stt_bench.execution.threads import configure_threads, where_am_i
 
 __all__ = ["DEFAULT_MEMORY_SHARE", "DEFAULT_TIMEOUT_FRAME", "Limits", "WatchedChild",
            "WatchedExecutor", "default_memory_limit"]
@@ -66,7 +60,7 @@ DEFAULT_MEMORY_SHARE = 0.8
 # The child's own start, on the parent's sys.path (as multiprocessing's spawn does): the same
 # stt_bench, and module plugins wherever the parent found them.
 _CHILD_CODE = ("import json, sys; sys.path[:] = json.loads(sys.argv[2]); "
-               "from stt_bench.watchdog import _child_main; _child_main(int(sys.argv[1]))")
+               "from stt_bench.execution.executors.watchdog import _child_main; _child_main(int(sys.argv[1]))")
 
 
 @dataclass(frozen=True)

@@ -132,7 +132,7 @@ def _write_first_frame(args: argparse.Namespace, why: str) -> int:
     import cv2
 
     from stt_bench.api import UsageError
-    from stt_bench.live import first_frame
+    from stt_bench.live.sources import first_frame
 
     with _quiet_stderr():
         image = first_frame(args.source, fps=args.fps)
@@ -147,13 +147,13 @@ def _write_first_frame(args: argparse.Namespace, why: str) -> int:
 
 
 def cmd_track(args: argparse.Namespace) -> int:
-    """Run :func:`stt_bench.live.track` and write what was asked; exit 0, 1 when the source
+    """Run :func:`stt_bench.live.session.track` and write what was asked; exit 0, 1 when the source
     broke after some frames, 2 when it could not be used, 130 on Ctrl-C."""
     from stt_bench.api import UsageError
-    from stt_bench.cli import parse_sets
-    from stt_bench.live import SourceError, first_frame
+    from stt_bench.cli.options import parse_sets
+    from stt_bench.contract.tracker import build_params
+    from stt_bench.live.sources import SourceError, first_frame
     from stt_bench.registry import Registry
-    from stt_bench.tracker import build_params
 
     if args.max_frames is not None and args.max_frames < 1:
         raise UsageError(f"--max-frames {args.max_frames}: expected at least 1")
@@ -189,14 +189,10 @@ def cmd_track(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, tracker: Any, box: list[float]) -> int:
-    from stt_bench.live import (
-        JsonlWriter,
-        LiveStats,
-        OverlayWriter,
-        SourceError,
-        open_source,
-        track,
-    )
+    from stt_bench.live.output import JsonlWriter, OverlayWriter
+    from stt_bench.live.session import track
+    from stt_bench.live.sources import SourceError, open_source
+    from stt_bench.live.stats import LiveStats
 
     try:
         with _quiet_stderr():
@@ -282,7 +278,7 @@ def add_dataset_import_parser(ds_sub: Any) -> None:
 
 
 def cmd_dataset_import(args: argparse.Namespace) -> int:
-    from stt_bench.datasets.video import import_video
+    from stt_bench.datasets.importing import import_video
 
     folder = import_video(args.video, args.boxes, args.out, args.name, quality=args.quality)
     n = sum(1 for _ in (folder / "img").iterdir())

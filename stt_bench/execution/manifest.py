@@ -11,7 +11,7 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
-from stt_bench.results import ResultFileError, atomic_write_text
+from stt_bench.results.store import ResultFileError, atomic_write_text
 
 __all__ = ["cpu_model", "environment", "now_iso", "record_run"]
 

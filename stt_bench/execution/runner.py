@@ -1,7 +1,7 @@
 """The runner: experiments x trackers x sequences x runs -> jobs, on an executor.
 
 Each job is one run of an experiment (OPE: one per sequence; TRE: 20; SRE: 12): a fresh
-tracker, the timed loop of :mod:`stt_bench.loop`, the run's files written atomically (the
+tracker, the timed loop of :mod:`stt_bench.execution.loop`, the run's files written atomically (the
 result file last, so a run is complete exactly when its result file exists). A tracker that
 raises is recorded in the run's ``.error.txt`` and the run goes on. ``jobs > 1`` runs jobs in
 worker processes with cores / jobs threads each.
@@ -10,242 +10,32 @@ worker processes with cores / jobs threads each.
 from __future__ import annotations
 
 import os
-import random
 import sys
-import traceback
 import uuid
 import warnings
-import zlib
-from abc import ABC, abstractmethod
-from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from collections.abc import Iterable
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from stt_bench.boxes import invalid as invalid_boxes
-from stt_bench.datasets.base import Dataset, Sequence
-from stt_bench.experiments import OPE, Experiment, RunPlan
-from stt_bench.loop import FramePrefetcher, track_sequence
-from stt_bench.manifest import environment, now_iso, record_run
+from stt_bench.contract.tracker import build_params, params_to_dict
+from stt_bench.datasets.base import Dataset
+from stt_bench.errors import RunError
+from stt_bench.execution.executors.base import Executor
+from stt_bench.execution.executors.local import LocalExecutor, ProcessExecutor
+from stt_bench.execution.jobs import JobOutcome, JobSpec
+from stt_bench.execution.manifest import environment, now_iso, record_run
+from stt_bench.execution.threads import configure_threads, restore_threads
+from stt_bench.experiments.base import Experiment
+from stt_bench.experiments.otb import OPE
 from stt_bench.registry import Registry
-from stt_bench.results import ResultFileError, ResultStore, RunLock, fps_summary
-from stt_bench.tracker import build_params, params_to_dict
+from stt_bench.results.store import ResultFileError, ResultStore, RunLock
+from stt_bench.results.timing import fps_summary
 
-__all__ = [
-    "Executor",
-    "FramePrefetcher",  # re-exported from stt_bench.loop
-    "JobOutcome",
-    "JobSpec",
-    "LocalExecutor",
-    "ProcessExecutor",
-    "RunError",
-    "RunSummary",
-    "configure_threads",
-    "job_seed",
-    "restore_threads",
-    "run_benchmark",
-    "track_sequence",  # re-exported from stt_bench.loop
-]
+__all__ = ["RunError", "RunSummary", "run_benchmark"]
 
-
-
-class RunError(RuntimeError):
-    """A run that cannot start (annotation-only data, parameter clash with old results)."""
-
-
-# --- frames ------------------------------------------------------------------------------
-
-
-# --- jobs --------------------------------------------------------------------------------
-
-
-def job_seed(seed: int, sequence: str, experiment: str = "", run: int = 1) -> int:
-    """A per-job seed that depends on nothing but the names: reruns and --jobs agree.
-
-    The tracker's name is deliberately not part of it: every tracker meets a sequence with the
-    same random stream (common random numbers), so two identically configured trackers give
-    identical boxes and a paired comparison measures the configuration, not the seeds. OPE's
-    seed is the same as it always was; other experiments' runs add their folder and index.
-    """
-    key = f"{seed}:{sequence}" if not experiment else f"{seed}:{sequence}:{experiment}:{run}"
-    return zlib.crc32(key.encode()) & 0x7FFFFFFF
-
-
-def _seed_everything(seed: int) -> None:
-    random.seed(seed)
-    np.random.seed(seed)
-    if "torch" in sys.modules:
-        import torch
-
-        torch.manual_seed(seed)
-    if "cv2" in sys.modules:
-        sys.modules["cv2"].setRNGSeed(seed)
-
-
-def configure_threads(threads: int) -> tuple[int, int | None]:
-    """Set torch and OpenCV thread counts for this process; returns the previous (OpenCV,
-    torch) counts so that a caller can put them back (see :func:`restore_threads`)."""
-    threads = max(1, int(threads))
-    import cv2
-
-    before_cv = int(cv2.getNumThreads())
-    cv2.setNumThreads(threads)
-    try:
-        import torch
-    except ImportError:  # torch is a dependency, but a tracker-only install may lack it
-        return before_cv, None
-    before_torch = int(torch.get_num_threads())
-    torch.set_num_threads(threads)
-    return before_cv, before_torch
-
-
-def restore_threads(previous: tuple[int, int | None]) -> None:
-    """Put back the thread counts :func:`configure_threads` returned."""
-    import cv2
-
-    cv2.setNumThreads(previous[0])
-    if previous[1] is not None:
-        import torch
-
-        torch.set_num_threads(previous[1])
-
-
-@dataclass
-class JobSpec:
-    dataset: str
-    tracker: str
-    sequence: Sequence
-    overrides: dict[str, Any]
-    seed: int
-    results: Path
-    experiment: Experiment = field(default_factory=OPE)
-    plan: RunPlan | None = None  # None: the experiment's only run (OPE)
-
-    @property
-    def run_plan(self) -> RunPlan:
-        return self.plan if self.plan is not None else self.experiment.plan(self.sequence)[0]
-
-    @property
-    def frames(self) -> int:
-        return self.experiment.frames_of(self.sequence, self.run_plan)
-
-
-@dataclass
-class JobOutcome:
-    """What one job did, with the files it made (written by the runner, not the worker, so
-    that results are written atomically in one place whichever process or host computed
-    them, and a worker lost mid-job leaves nothing behind)."""
-
-    tracker: str
-    sequence: str
-    status: str  # "done" | "failed"
-    run: int = 1
-    frames: int = 0
-    invalid_boxes: int = 0
-    fps: float = float("nan")
-    speed: dict[str, float] = field(default_factory=dict)  # results.fps_summary
-    error: str = ""
-    files: dict[str, str] = field(default_factory=dict, repr=False)  # suffix -> text
-    error_text: str = field(default="", repr=False)  # the traceback, for <run>.error.txt
-    #: where and how it ran: host, pid, threads, load average, concurrent jobs on the host
-    worker: dict[str, Any] = field(default_factory=dict)
-
-
-def where_am_i(threads: int | None = None) -> dict[str, Any]:
-    """This process's host, pid, thread count and the host's 1-minute load average."""
-    import socket
-
-    try:
-        load = os.getloadavg()[0]
-    except OSError:  # not on every platform
-        load = float("nan")
-    if threads is None:
-        try:
-            import torch
-
-            threads = torch.get_num_threads()
-        except ImportError:
-            threads = 1
-    return {"host": socket.gethostname(), "pid": os.getpid(), "threads": int(threads),
-            "load1": round(float(load), 2)}
-
-
-def compute_job(registry: Registry, job: JobSpec,
-                on_frame: Callable[[], None] | None = None) -> JobOutcome:
-    """Run one job and return its outcome and files; writes nothing (see :func:`store_job`)."""
-    exp = job.experiment
-    plan = job.run_plan
-    seed = job_seed(job.seed, job.sequence.name, exp.folder, plan.index)
-    try:
-        spec = registry.tracker_spec(job.tracker)
-        _seed_everything(seed)
-        tracker = spec.factory(build_params(spec, job.overrides), seed)
-        try:
-            record = exp.execute(tracker, job.sequence, plan, on_frame=on_frame)
-        finally:
-            close = getattr(tracker, "close", None)
-            if callable(close):  # trackers holding processes or devices release them
-                close()
-    except Exception as exc:  # noqa: BLE001 - one failing job must not end the run
-        where = f" (run {plan.index}: {plan.label})" if plan.label else ""
-        text = (f"tracker {job.tracker!r} failed on sequence {job.sequence.name!r}{where}\n"
-                + traceback.format_exc())
-        from stt_bench.loop import TrackerError
-
-        error = str(exc) if isinstance(exc, TrackerError) else f"{type(exc).__name__}: {exc}"
-        return JobOutcome(job.tracker, job.sequence.name, "failed", run=plan.index,
-                          error=error, error_text=text, worker=where_am_i())
-    invalid = 0
-    if record.boxes is not None:
-        b = record.boxes
-        invalid = int(invalid_boxes(b).sum())
-    speed = fps_summary(record.times) if record.times is not None else {}
-    return JobOutcome(job.tracker, job.sequence.name, "done", run=plan.index,
-                      frames=record.frames, invalid_boxes=invalid,
-                      fps=speed.get("fps", float("nan")), speed=speed, files=record.files,
-                      worker=where_am_i())
-
-
-def store_job(job: JobSpec, outcome: JobOutcome) -> None:
-    """Write a finished job's files (or its error) atomically, the result file last."""
-    store = ResultStore(job.results)
-    plan = job.run_plan
-    args = (job.dataset, job.tracker, job.sequence.name, job.experiment.folder, plan.index)
-    if outcome.status == "failed":
-        store.write_run_error(*args, outcome.error_text or outcome.error)
-    else:
-        store.write_run(*args, outcome.files)
-
-
-def _execute_job(registry: Registry, job: JobSpec,
-                 on_frame: Callable[[], None] | None = None) -> JobOutcome:
-    """compute_job then store_job, in this process."""
-    outcome = compute_job(registry, job, on_frame)
-    store_job(job, outcome)
-    return outcome
-
-
-# Worker-process state: one registry per worker, built once by the initializer.
-_WORKER_REGISTRY: Registry | None = None
-
-
-def _worker_init(plugins: list[str], threads: int) -> None:
-    global _WORKER_REGISTRY
-    warnings.simplefilter("ignore")  # the parent already reported plugin problems
-    configure_threads(threads)
-    _WORKER_REGISTRY = Registry(plugins)
-
-
-def _worker_run(job: JobSpec) -> JobOutcome:
-    assert _WORKER_REGISTRY is not None
-    return compute_job(_WORKER_REGISTRY, job)  # the parent stores it
-
-
-# --- the run -----------------------------------------------------------------------------
 
 
 @dataclass
@@ -325,14 +115,14 @@ def _json_type(value: Any) -> str:
 def _stored_speed(store: ResultStore, dataset: str, tracker: str, sequence: str,
                   exp: Experiment, index: int) -> dict[str, float]:
     """fps_summary of a complete run's stored times ({} when there are none)."""
-    from stt_bench.results import read_times
+    from stt_bench.results.parser import read_times
 
     for suffix in ("_time", "_time.value"):
         path = store.run_path(dataset, tracker, sequence, exp.folder, index, suffix)
         if path.is_file():
             try:
                 if suffix == "_time.value":
-                    from stt_bench.vot_analysis import read_vot_times
+                    from stt_bench.results.vot_files import read_vot_times
 
                     return fps_summary(read_vot_times(path))
                 return fps_summary(read_times(path))
@@ -368,8 +158,8 @@ def run_benchmark(
     ``executor`` decides where jobs run (default: this process for ``jobs`` 1, else
     ``jobs`` local worker processes; with ``timeout_frame`` / ``timeout_seq``, ``jobs``
     watched child processes, one of which is killed and replaced when its tracker hangs, see
-    :mod:`stt_bench.watchdog`; the same for ``memory_limit``, MiB of memory per job process,
-    ``"auto"``: :func:`stt_bench.watchdog.default_memory_limit`). Returns what happened; the
+    :mod:`stt_bench.execution.executors.watchdog`; the same for ``memory_limit``, MiB of memory per job process,
+    ``"auto"``: :func:`stt_bench.execution.executors.watchdog.default_memory_limit`). Returns what happened; the
     caller decides the exit status.
     """
     exp = experiment if experiment is not None else OPE()
@@ -398,7 +188,7 @@ def run_benchmark(
     for name in trackers:
         _check_params(store, dataset.name, name, params[name], force, exp.folder)
     if memory_limit == "auto":
-        from stt_bench.watchdog import default_memory_limit
+        from stt_bench.execution.executors.watchdog import default_memory_limit
 
         memory_limit = default_memory_limit()
     elif isinstance(memory_limit, str) or (memory_limit is not None and memory_limit < 0):
@@ -438,7 +228,7 @@ def _run_locked(registry: Registry, store: ResultStore, dataset: Dataset, tracke
                                     seed, store.root, exp, plan))
 
     if executor is None and (timeout_frame or timeout_seq or memory_limit):
-        from stt_bench.watchdog import WatchedExecutor
+        from stt_bench.execution.executors.watchdog import WatchedExecutor
 
         executor = WatchedExecutor(list(plugins), threads, timeout_frame, timeout_seq,
                                    workers=jobs, memory_limit=memory_limit)
@@ -530,77 +320,6 @@ def _run_locked(registry: Registry, store: ResultStore, dataset: Dataset, tracke
     return summary
 
 
-# --- executors ---------------------------------------------------------------------------
-
-
-class Executor(ABC):
-    """Where jobs run. ``run`` yields each (job, outcome) as it finishes, in any order, after
-    writing it with :func:`store_job` in this process (workers only compute: see
-    :func:`compute_job`); a job's own failures are outcomes, never exceptions. ``bar`` (a
-    tqdm or None) is advanced by the frames the executor has seen."""
-
-    name: str = "local"
-    #: jobs that run at once (the runner gives each cores / workers threads)
-    workers: int = 1
-    #: timed jobs that may share one host at a time (> 1: their FPS slow each other down)
-    concurrent_per_host: int = 1
-
-    @abstractmethod
-    def run(self, jobs: list[JobSpec], bar: Any = None) -> Iterator[tuple[JobSpec, JobOutcome]]:
-        """Run ``jobs``; yield (job, outcome) as each finishes."""
-
-
-class LocalExecutor(Executor):
-    """In this process, one job after another, the progress bar ticking per frame."""
-
-    def __init__(self, registry: Registry) -> None:
-        self.registry = registry
-
-    def run(self, jobs: list[JobSpec], bar: Any = None) -> Iterator[tuple[JobSpec, JobOutcome]]:
-        for job in jobs:
-            if bar is not None:
-                bar.set_description(f"{job.tracker} {job.sequence.name}", refresh=False)
-            frames_seen = [0]
-
-            def tick(n: list[int] = frames_seen) -> None:
-                n[0] += 1
-                bar.update(1)
-
-            outcome = _execute_job(self.registry, job, on_frame=tick if bar is not None else None)
-            if bar is not None and outcome.status == "failed":
-                bar.update(job.frames - frames_seen[0])
-            yield job, outcome
-
-
-class ProcessExecutor(Executor):
-    """``workers`` spawned processes on this machine, each with ``threads`` threads and its
-    own registry of the same plugins."""
-
-    name = "processes"
-
-    def __init__(self, workers: int, threads: int, plugins: list[str]) -> None:
-        self.workers, self.threads, self.plugins = max(1, int(workers)), int(threads), plugins
-        self.concurrent_per_host = self.workers
-
-    def run(self, jobs: list[JobSpec], bar: Any = None) -> Iterator[tuple[JobSpec, JobOutcome]]:
-        if not jobs:
-            return
-        ctx = get_context("spawn")  # fork after torch/OpenCV threads start is unsafe
-        with ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
-                                 initializer=_worker_init,
-                                 initargs=(self.plugins, self.threads)) as pool:
-            pending = {pool.submit(_worker_run, job): job for job in jobs}
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    job = pending.pop(fut)
-                    if bar is not None:
-                        bar.update(job.frames)
-                    outcome = fut.result()
-                    store_job(job, outcome)
-                    yield job, outcome
-
-
 def _status(end: str | None, mine: list[JobOutcome], interrupted: bool) -> str:
     """What run.json says happened: running, interrupted, finished, finished with failures,
     or failed (every job this run started failed)."""
@@ -620,4 +339,3 @@ def _progress_bar(total: int, enabled: bool) -> Any:
     from tqdm import tqdm
 
     return tqdm(total=total, unit="frame", dynamic_ncols=True, smoothing=0.1)
-

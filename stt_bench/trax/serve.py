@@ -1,7 +1,7 @@
 """Serve a registered stt-bench tracker over the TraX protocol on stdio.
 
 This is how vot-toolkit (or any TraX client) evaluates our trackers: it starts
-``python -m stt_bench.serve --tracker NAME`` (or ``stt-bench serve --tracker NAME``), talks
+``python -m stt_bench.trax.serve --tracker NAME`` (or ``stt-bench serve --tracker NAME``), talks
 TraX on the process's stdin / stdout and measures the time of each request itself.
 
 What the server does, per TraX request:
@@ -33,7 +33,7 @@ Every reply's object properties carry, besides the TraX region:
 The TraX channel is moved off file descriptor 1 before the tracker is built: anything a
 tracker or a library prints (Python or C) goes to stderr and cannot corrupt the protocol.
 
-The lead wires this into ``stt-bench serve``; ``python -m stt_bench.serve --help`` works too.
+The lead wires this into ``stt-bench serve``; ``python -m stt_bench.trax.serve --help`` works too.
 """
 
 from __future__ import annotations
@@ -50,6 +50,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from stt_bench.errors import TraxMissing
 
 __all__ = [
     "PROP_BOX",
@@ -76,9 +78,6 @@ PROP_TIME = "stt.time"
 
 TRAX_PIN = "vot-trax==4.0.2"
 
-
-class TraxMissing(ImportError):
-    """The ``vot-trax`` package (module ``trax``) is not installed."""
 
 
 def import_trax() -> Any:
@@ -145,7 +144,7 @@ def image_to_rgb(image: Any) -> np.ndarray:
     """
     import cv2
 
-    from stt_bench.datasets.base import read_rgb
+    from stt_bench.media.images import read_rgb
 
     trax = import_trax()
     if isinstance(image, trax.MemoryImage):
@@ -257,12 +256,12 @@ def serve(tracker_name: str, overrides: Mapping[str, Any] | None = None, seed: i
     does (default: the libraries' own).
     """
     from stt_bench import __version__
+    from stt_bench.contract.tracker import TrackerUnavailable, build_params
     from stt_bench.registry import Registry
-    from stt_bench.tracker import TrackerUnavailable, build_params
 
     trax = import_trax()
     if threads is not None:
-        from stt_bench.runner import configure_threads
+        from stt_bench.execution.threads import configure_threads
 
         configure_threads(threads)
     registry = registry if registry is not None else Registry(list(plugins))
@@ -335,9 +334,9 @@ def serve(tracker_name: str, overrides: Mapping[str, Any] | None = None, seed: i
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="python -m stt_bench.serve",
+        prog="python -m stt_bench.trax.serve",
         description="Serve an stt-bench tracker over the TraX protocol on stdin/stdout "
-                    "(for vot-toolkit: command = python -m stt_bench.serve --tracker NAME).")
+                    "(for vot-toolkit: command = python -m stt_bench.trax.serve --tracker NAME).")
     add_serve_arguments(parser)
     return parser
 
@@ -358,12 +357,14 @@ def add_serve_arguments(parser: argparse.ArgumentParser, plugin: bool = True) ->
 
 
 def main(argv: list[str] | None = None) -> int:
-    from stt_bench.cli import UsageError, _install_warning_format, parse_sets
+    from stt_bench.api import UsageError
+    from stt_bench.cli.options import parse_sets
+    from stt_bench.contract.tracker import ParameterError, TrackerUnavailable
+    from stt_bench.errors import install_warning_format
     from stt_bench.registry import RegistryError
-    from stt_bench.tracker import ParameterError, TrackerUnavailable
 
     args = build_parser().parse_args(argv)
-    _install_warning_format()  # a skipped plugin is one line on stderr, as in stt-bench
+    install_warning_format()  # a skipped plugin is one line on stderr, as in stt-bench
     try:
         overrides = parse_sets(args.set or [], [args.tracker]).get(args.tracker)
         return serve(args.tracker, overrides, seed=args.seed, plugins=args.plugin or [],

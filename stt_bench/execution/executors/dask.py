@@ -1,7 +1,7 @@
 """Run the runner's jobs on a Dask cluster (``stt-bench run --executor dask``).
 
-Workers only compute (:func:`stt_bench.runner.compute_job`); each outcome travels back and
-is written here, in the client, by :func:`stt_bench.runner.store_job`. So the results folder
+Workers only compute (:func:`stt_bench.execution.jobs.compute_job`); each outcome travels back and
+is written here, in the client, by :func:`stt_bench.execution.jobs.store_job`. So the results folder
 needs no shared file system, every file is written atomically in one place, and a lost worker
 or scheduler leaves nothing half-written: a rerun skips the complete runs and does the rest.
 
@@ -12,7 +12,7 @@ installed on the workers. See docs/distributed.md.
 
 With ``timeout_frame`` / ``timeout_seq`` / ``memory_limit`` (as ``stt-bench run`` passes
 them) each worker process runs its jobs in a watched child process of its own
-(:class:`stt_bench.watchdog.WatchedChild`): a hung or leaking tracker's child is killed and
+(:class:`stt_bench.execution.executors.watchdog.WatchedChild`): a hung or leaking tracker's child is killed and
 its job comes back as a failed run naming the frame, and the Dask worker itself never hangs.
 """
 
@@ -35,15 +35,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from stt_bench.registry import ENV_PLUGINS, Registry
-from stt_bench.runner import (
-    Executor,
-    JobOutcome,
-    JobSpec,
-    compute_job,
-    configure_threads,
-    store_job,
+from stt_bench.errors import (
+    DaskExecutorError,
+    DaskNotInstalled,
+    RunError,
+    SchedulerLost,
+    WorkerDataError,
+    WorkerPluginError,
 )
+from stt_bench.execution.executors.base import Executor
+from stt_bench.execution.jobs import JobOutcome, JobSpec, compute_job, store_job
+from stt_bench.execution.threads import configure_threads
+from stt_bench.registry import ENV_PLUGINS, Registry
 
 __all__ = [
     "DaskExecutor",
@@ -68,24 +71,9 @@ LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
 }
 
 
-class DaskExecutorError(RuntimeError):
-    """The Dask executor cannot go on; the message is one line for the user."""
 
 
-class DaskNotInstalled(DaskExecutorError, ImportError):
-    """Dask (distributed) is not installed here."""
 
-
-class SchedulerLost(DaskExecutorError):
-    """The scheduler cannot be reached, or went away during the run."""
-
-
-class WorkerPluginError(DaskExecutorError):
-    """A plugin (or tracker) that loads here does not load on a worker."""
-
-
-class WorkerDataError(DaskExecutorError):
-    """A worker cannot see the dataset's frames at the path they have here."""
 
 
 def _distributed() -> Any:
@@ -336,8 +324,7 @@ def _host_timing_lock(serial: bool) -> Iterator[None]:
 
 def _watched(setup: _Setup, state: _WorkerState, threads: int, address: str) -> Any:
     """This worker process's watched child for ``setup`` (started, or reused while alive)."""
-    from stt_bench.runner import RunError
-    from stt_bench.watchdog import Limits, WatchedChild, default_memory_limit
+    from stt_bench.execution.executors.watchdog import Limits, WatchedChild, default_memory_limit
 
     assert setup.watch is not None
     frame, seq, memory = setup.watch
@@ -434,7 +421,7 @@ class DaskExecutor(Executor):
     ``timing="serial"`` times one job per host at a time. With ``timeout_frame`` (s),
     ``timeout_seq`` (s) or ``memory_limit`` (MiB per job, or ``"auto"``: 80% of each worker
     host's memory) every worker runs its jobs in a watched child process, killed when its
-    tracker hangs or leaks (see :mod:`stt_bench.watchdog`). Use as a context manager, or call
+    tracker hangs or leaks (see :mod:`stt_bench.execution.executors.watchdog`). Use as a context manager, or call
     :meth:`close` (it shuts down a LocalCluster it started).
 
     Raises (all :class:`DaskExecutorError`, one line each): :class:`DaskNotInstalled`,

@@ -14,9 +14,7 @@ file last, each by temp file + rename, so an interrupted run never leaves a half
 from __future__ import annotations
 
 import json
-import math
 import os
-import re
 import tempfile
 import time
 from dataclasses import dataclass
@@ -25,26 +23,17 @@ from typing import Any
 
 import numpy as np
 
-__all__ = [
-    "ResultFileError",
-    "ResultStore",
-    "ResultsLocked",
-    "RunLock",
-    "atomic_write_text",
-    "fps_summary",
-    "format_boxes",
-    "format_times",
-    "read_boxes",
-    "read_times",
-]
+from stt_bench.errors import ResultFileError, ResultsLocked
+from stt_bench.results.parser import read_result_text
 
-_SPLIT = re.compile(r"[,\s]+")
+__all__ = ["ResultFileError", "ResultStore", "ResultsLocked", "RunLock", "atomic_write_text", "format_boxes", "format_times"]
+
+
 _UMASK = os.umask(0)
+
+
 os.umask(_UMASK)
 
-
-class ResultFileError(ValueError):
-    """A result file that cannot be read: names the file and line."""
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -85,92 +74,6 @@ def format_times(times: np.ndarray) -> str:
     """One number of seconds per line, 7 decimals (``nan`` for a frame not processed)."""
     return "".join(f"{t:.7f}\n" for t in np.asarray(times, dtype=np.float64).reshape(-1))
 
-
-def _read_result_text(path: Path, what: str) -> str:
-    """The text of a result file, or one ResultFileError naming it (unreadable, a symlink
-    loop, a folder, not UTF-8: a UTF-16 export, binary garbage)."""
-    try:
-        return path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ResultFileError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
-    except UnicodeDecodeError as exc:
-        raise ResultFileError(f"{path}: {what} is not UTF-8 text (byte {exc.start})") from None
-
-
-def read_boxes(path: Path) -> np.ndarray:
-    """N x 4 float64 boxes from a result file (comma, tab or space separated)."""
-    path = Path(path)
-    lines = _read_result_text(path, "result file").splitlines()
-    while lines and not lines[-1].strip():
-        lines.pop()
-    rows = []
-    for number, line in enumerate(lines, start=1):
-        parts = [p for p in _SPLIT.split(line.strip()) if p]
-        if len(parts) != 4:
-            raise ResultFileError(f"{path}, line {number}: expected 4 numbers x,y,w,h, "
-                                  f"got {len(parts)} in {line.strip()!r}")
-        try:
-            rows.append([float(p) for p in parts])
-        except ValueError:
-            raise ResultFileError(f"{path}, line {number}: expected numbers, got "
-                                  f"{line.strip()!r}") from None
-        if any(math.isinf(v) for v in rows[-1]):  # inf, or 1e400 read as inf
-            raise ResultFileError(f"{path}, line {number}: expected finite numbers x,y,w,h "
-                                  f"(nan for no box), got {line.strip()!r}")
-    return np.asarray(rows, dtype=np.float64).reshape(-1, 4)
-
-
-def read_times(path: Path) -> np.ndarray:
-    """Per-frame seconds from a ``_time.txt`` file (one number per line)."""
-    path = Path(path)
-    values: list[float] = []
-    for number, line in enumerate(_read_result_text(path, "time file").splitlines(), start=1):
-        for token in line.split():
-            try:
-                value = float(token)
-            except ValueError:
-                value = math.inf
-            if math.isinf(value):
-                raise ResultFileError(f"{path}, line {number}: expected one finite number of "
-                                      f"seconds per line, got {line.strip()!r}")
-            values.append(value)
-    return np.asarray(values, dtype=np.float64)
-
-
-def fps_summary(times: np.ndarray) -> dict[str, float]:
-    """Speed figures of one sequence from its per-frame times (line 1 = init).
-
-    tracking FPS = (N-1) / sum(update times); FPS incl. init = N / total time;
-    per-frame update latency percentiles in milliseconds.
-    """
-    t = np.asarray(times, dtype=np.float64)
-    t = t[np.isfinite(t)]  # frames a real-time run never processed have no time
-    if t.size == 0:
-        return {"fps": float("nan"), "fps_with_init": float("nan"), "init_s": float("nan"),
-                "latency_p50_ms": float("nan"), "latency_p95_ms": float("nan"),
-                "latency_p99_ms": float("nan"), "latency_max_ms": float("nan")}
-    updates = t[1:]
-    total_updates = float(updates.sum())
-    fps = (updates.size / total_updates) if total_updates > 0 else float("nan")
-    if updates.size:
-        p50, p95, p99 = (float(v) * 1e3 for v in np.percentile(updates, [50, 95, 99]))
-    else:
-        p50 = p95 = p99 = float("nan")
-    total = float(t.sum())
-    return {
-        "fps": fps,
-        "fps_with_init": t.size / total if total > 0 else float("nan"),
-        "init_s": float(t[0]),
-        "latency_p50_ms": p50,
-        "latency_p95_ms": p95,
-        "latency_p99_ms": p99,
-        # one 30 s stall in 1000 frames moves no percentile: the maximum shows it
-        "latency_max_ms": float(updates.max()) * 1e3 if updates.size else float("nan"),
-    }
-
-
-class ResultsLocked(ResultFileError):
-    """Another run is writing into the same results folder."""
 
 
 class RunLock:
@@ -308,7 +211,7 @@ class ResultStore:
         path = self.manifest_path(dataset, tracker, experiment)
         if not path.is_file():
             return None
-        text = _read_result_text(path, "run manifest")
+        text = read_result_text(path, "run manifest")
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:

@@ -16,6 +16,8 @@ from typing import Any, ClassVar, Literal, Union, get_args, get_origin
 
 import numpy as np
 
+from stt_bench.errors import ParameterError, TrackerUnavailable
+
 __all__ = [
     "NoParams",
     "ParameterError",
@@ -32,12 +34,6 @@ __all__ = [
 UpdateResult = Union[np.ndarray, tuple[np.ndarray, float]]  # noqa: UP007 (runtime alias)
 
 
-class ParameterError(ValueError):
-    """A ``--set tracker.param=value`` that names an unknown parameter or has the wrong type."""
-
-
-class TrackerUnavailable(RuntimeError):
-    """A tracker that cannot run with the given parameters (e.g. its model files are missing)."""
 
 
 @dataclass(frozen=True)

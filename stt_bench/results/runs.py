@@ -1,6 +1,6 @@
 """Read back the runs of an experiment other than OPE (TRE, SRE, real-time) for evaluation.
 
-Layout (see :meth:`stt_bench.results.ResultStore.run_path`):
+Layout (see :meth:`stt_bench.results.store.ResultStore.run_path`):
 ``<results>/<dataset>/<tracker>/<experiment>/<seq>/<seq>_<NNN>.txt`` plus ``_time`` (and for
 real-time runs ``_seen``) files. The start frame of each run is not stored: the experiment's
 plan for the sequence is recomputed from the dataset, exactly as the runner made it.
@@ -14,8 +14,11 @@ from pathlib import Path
 import numpy as np
 
 from stt_bench.datasets.base import Dataset
-from stt_bench.experiments import Experiment, Realtime, realtime_schedule
-from stt_bench.results import ResultFileError, ResultStore, fps_summary, read_boxes, read_times
+from stt_bench.experiments.base import Experiment
+from stt_bench.experiments.realtime import Realtime, realtime_schedule
+from stt_bench.results.parser import read_boxes, read_times
+from stt_bench.results.store import ResultFileError, ResultStore
+from stt_bench.results.timing import fps_summary
 
 __all__ = ["ExperimentResults", "collect_runs", "read_seen"]
 

@@ -1,0 +1,26 @@
+"""stt_bench.cli.app.options: split from stt_bench.cli.app."""
+
+from __future__ import annotations
+
+from stt_bench.api import UsageError  # a bad command line: reported in one line, exit 2
+
+
+def split_names(text: str | None) -> list[str]:
+    return [t.strip() for t in (text or "").split(",") if t.strip()]
+
+
+def parse_sets(items: list[str], trackers: list[str] | None = None) -> dict[str, dict[str, str]]:
+    """``["csrt.padding=3"]`` -> ``{"csrt": {"padding": "3"}}``; values parsed later by type."""
+    out: dict[str, dict[str, str]] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        tracker, dot, param = key.partition(".")
+        if not sep or not dot or not tracker or not param:
+            raise UsageError(f"--set {item!r}: expected TRACKER.PARAM=VALUE, e.g. csrt.padding=3")
+        if trackers is not None and tracker not in trackers:
+            raise UsageError(f"--set {item!r}: tracker {tracker!r} is not among --trackers "
+                             f"({', '.join(trackers)})")
+        out.setdefault(tracker, {})[param] = value
+    return out
+
+

@@ -1,0 +1,176 @@
+"""stt_bench.evaluation.scoring: split from stt_bench.reports."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+from stt_bench.datasets.base import Dataset
+from stt_bench.evaluation import (
+    DEFAULT_RESAMPLES,
+    DEFAULT_SEED,
+    DatasetIndex,
+    EvaluationResult,
+    PaddingWarning,
+    TrackerEvaluation,
+    assemble,
+    evaluate,
+    evaluate_tracker,
+    padding_rule,
+)
+from stt_bench.experiments.base import Experiment
+from stt_bench.experiments.catalog import make_experiment
+from stt_bench.experiments.otb import OPE
+from stt_bench.experiments.realtime import Realtime
+from stt_bench.results.discovery import LazyBoxes, TrackerResults, find_results, load_or_leave_out
+from stt_bench.results.store import ResultFileError, ResultStore
+
+__all__ = ["evaluate_experiment", "evaluate_results", "experiments_found"]
+
+
+def _check_lengths(dataset: Dataset, tr: TrackerResults, preset: str = "otb") -> list[str]:
+    """Errors for longer result files, warnings (naming the file and the preset's padding
+    rule) for shorter ones."""
+    notes: list[str] = list(tr.notes)
+    for seq, boxes in tr.boxes.items():
+        n_gt = len(dataset[seq])
+        path = tr.files[seq]
+        if len(boxes) > n_gt:
+            raise ResultFileError(
+                f"{path}: {len(boxes)} boxes but sequence {seq!r} has {n_gt} ground-truth "
+                f"rows (frames {dataset[seq].start_frame}-"
+                f"{dataset[seq].start_frame + n_gt - 1}); a result may not be longer")
+        if len(boxes) < n_gt:
+            notes.append(f"{path}: {len(boxes)} boxes for {n_gt} ground-truth rows; "
+                         + padding_rule(preset, n_gt - len(boxes)))
+    return notes
+
+
+def evaluate_results(dataset: Dataset, results_dir: Path, *, trackers: list[str] | None = None,
+                     precision_threshold: float | None = None, preset: str = "otb",
+                     cache: bool = True
+                     ) -> tuple[EvaluationResult, dict[str, TrackerResults], list[str]]:
+    """Find, check and evaluate the stored results; returns (result, found, notes).
+
+    With ``cache`` (and unless ``STT_BENCH_EVAL_CACHE=off``), a tracker whose files are
+    unchanged since an earlier call is not read again: its evaluation comes from
+    :mod:`stt_bench.evaluation.cache` and its boxes are read lazily, when a figure needs them.
+    """
+    from stt_bench.evaluation.cache import EvaluationCache, cache_enabled
+
+    found = find_results(dataset, Path(results_dir), trackers, load=False)
+    index = DatasetIndex.build(dataset, preset, precision_threshold)
+    store = EvaluationCache(index) if cache and cache_enabled() else None
+    skipped: list[str] = []
+    per_tracker: dict[str, list[str]] = {}
+    evaluated: dict[str, TrackerEvaluation] = {}
+    eval_notes: list[str] = []
+    keys: dict[str, str | None] = {}
+    for name, tr in list(found.items()):
+        key = keys[name] = store.key(tr) if store is not None else None
+        hit = store.get(key) if store is not None else None
+        if hit is not None:
+            evaluated[name], per_tracker[name], tr.fps = hit
+            tr.boxes = LazyBoxes(tr, dataset)
+            continue
+        if not load_or_leave_out(found, name, dataset, strict=bool(trackers),
+                                 skipped=skipped):
+            del keys[name]  # unreadable: the rest go on
+            continue
+        per_tracker[name] = _check_lengths(dataset, tr, preset)
+        with warnings.catch_warnings():
+            # padding is reported by _check_lengths, naming the file
+            warnings.simplefilter("ignore", PaddingWarning)
+            evaluated[name] = evaluate_tracker(index, name, tr.boxes, fps=tr.fps,
+                                               failed=list(tr.failed), notes=eval_notes)
+        if store is not None:
+            store.put(key, evaluated[name], per_tracker[name], tr.fps)
+    notes = skipped + [n for ns in per_tracker.values() for n in ns]
+    # the bootstrap columns are the costliest part of a cached report: cached as well
+    sig_key = store.significance_key(keys, DEFAULT_RESAMPLES, DEFAULT_SEED) \
+        if store is not None else None
+    columns = store.get_object(sig_key) if store is not None else None
+    result = assemble(index, evaluated, notes + _timing_notes(found) + eval_notes,
+                      significance_columns=columns)
+    if store is not None and columns is None:
+        store.put_object(sig_key, result.significance)
+    return result, found, notes
+
+
+def _timing_notes(found: dict[str, TrackerResults]) -> list[str]:
+    """A warning per tracker whose FPS comes from jobs that shared a host (run.json)."""
+    import json
+
+    notes = []
+    for name, tr in found.items():
+        manifest = Path(tr.directory) / "run.json"
+        try:
+            doc = json.loads(manifest.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        concurrent = int((doc.get("executor") or {}).get("concurrent_per_host", 1) or 1)
+        if concurrent > 1:
+            notes.append(f"{name}: its FPS comes from up to {concurrent} jobs that ran at once "
+                         f"on one host ({manifest}); they slow each other down, so rerun with "
+                         "--jobs 1 or --timing serial for speed figures")
+    return notes
+
+
+def evaluate_experiment(dataset: Dataset, results_dir: Path, experiment: Experiment, *,
+                        trackers: list[str] | None = None,
+                        precision_threshold: float | None = None, preset: str = "otb"
+                        ) -> tuple[EvaluationResult, list[str]]:
+    """Evaluate the stored runs of a TRE / SRE / real-time experiment; (result, notes).
+
+    TRE and SRE pool each sequence's runs as the OTB toolkit does; a real-time run is scored
+    like OPE on the boxes reported at each frame, with two more columns: the frames the
+    tracker saw and the share of those it finished after their deadline.
+    """
+    from stt_bench.results.runs import collect_runs
+
+    found = collect_runs(dataset, Path(results_dir), experiment, trackers)
+    notes = [f"{name}: {len(r.incomplete)} sequence(s) with runs missing, not scored: "
+             + ", ".join(f"{s} ({k} missing)" for s, k in sorted(r.incomplete.items()))
+             for name, r in found.items() if r.incomplete]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = evaluate(
+            dataset, {t: r.runs for t, r in found.items()}, preset=preset,
+            precision_threshold=precision_threshold, fps={t: r.fps for t, r in found.items()},
+            failed={t: list(r.failed) for t, r in found.items()}, experiment=experiment.title)
+    if isinstance(experiment, Realtime):
+        def mean(values: dict[str, float]) -> float:
+            return 100.0 * sum(values.values()) / len(values) if values else float("nan")
+
+        result.extra_columns = {
+            "Frames seen (%)": {t: mean(r.seen) for t, r in found.items()},
+            "Late (%)": {t: mean(r.late) for t, r in found.items()},
+        }
+        result.sequence_extras = {t: {"seen": dict(r.seen), "late": dict(r.late)}
+                                  for t, r in found.items()}
+    result.warnings = notes + result.warnings
+    return result, notes
+
+
+def experiments_found(dataset: Dataset, results_dir: Path) -> list[Experiment]:
+    """The experiments with results for ``dataset`` under ``results_dir`` (OPE first), each
+    rebuilt with the settings its manifest recorded (real-time fps, VOT repetitions ...)."""
+    import json
+
+    store = ResultStore(Path(results_dir))
+    found: dict[str, Experiment] = {}
+    ope = False
+    for tracker in store.trackers(dataset.name):
+        base = store.tracker_dir(dataset.name, tracker)
+        ope = ope or any(p.suffix == ".txt" for p in base.iterdir())
+        for manifest in sorted(base.glob("*/run.json")):
+            if manifest.parent.name in found:
+                continue
+            try:
+                doc = json.loads(manifest.read_text(encoding="utf-8"))
+                exp = make_experiment(doc["experiment"], **doc.get("experiment_options", {}))
+            except (ValueError, KeyError, TypeError):
+                continue  # not an experiment's folder (or an unreadable manifest)
+            if exp.folder == manifest.parent.name:
+                found[exp.folder] = exp
+    return ([OPE()] if ope else []) + [found[k] for k in sorted(found)]

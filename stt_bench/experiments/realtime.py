@@ -1,0 +1,121 @@
+"""stt_bench.experiments.base.realtime: split from stt_bench.experiments.base."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from stt_bench.contract.tracker import Tracker
+from stt_bench.datasets.base import Sequence
+from stt_bench.execution.loop import FramePrefetcher, timed_init, timed_update
+from stt_bench.experiments.base import Experiment, RunPlan, RunRecord
+from stt_bench.results.store import format_boxes, format_times
+
+__all__ = ["Realtime", "realtime_schedule"]
+
+
+def realtime_schedule(times: np.ndarray, seen: np.ndarray, fps: float
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Which processed frame's box each frame reports, and the deadline misses.
+
+    ``seen`` marks the frames the tracker processed (frame 0 = init) and ``times`` their
+    measured seconds. Frame k arrives at k / fps and its deadline is (k + 1) / fps; the
+    tracker starts a frame when it arrives or when the tracker is free, whichever is later.
+    Returns ``source`` (for each frame, the index of the processed frame whose box it
+    reports: the last one finished by its deadline; frame 0 reports the initial box) and
+    ``late`` (processed frames that finished after their own deadline).
+    """
+    seen = np.asarray(seen, dtype=bool)
+    n = seen.size
+    period = 1.0 / fps
+    idx = np.flatnonzero(seen)
+    finish = np.empty(idx.size)
+    free = 0.0
+    for j, k in enumerate(idx):  # a few hundred frames: a plain loop is clearer than cumsum
+        free = max(free, k * period) + float(times[k])
+        finish[j] = free
+    frame = np.arange(n)
+    deadline = (frame + 1) * period
+    # The last processed frame finished by each deadline (finish times are increasing), and
+    # never a later frame than the one reported (a zero-time update finishes on arrival).
+    pos = np.minimum(np.searchsorted(finish, deadline, side="right"),
+                     np.searchsorted(idx, frame, side="right")) - 1
+    source = np.where(pos >= 0, idx[np.clip(pos, 0, None)], 0)
+    late = np.zeros(n, dtype=bool)
+    late[idx] = finish > deadline[idx]
+    return source, late
+
+
+class Realtime(Experiment):
+    """A camera at ``fps``: frames the tracker is too busy for are missed, and every frame
+    reports the last box finished by its deadline."""
+
+    name = "realtime"
+    TITLE = "real-time"
+
+    def __init__(self, fps: float = 30.0) -> None:
+        if not fps > 0:
+            raise ValueError(f"realtime fps must be > 0, got {fps}")
+        self.fps = float(fps)
+
+    @property
+    def folder(self) -> str:
+        return f"realtime-{self.fps:g}fps"
+
+    @property
+    def title(self) -> str:
+        return f"real-time at {self.fps:g} FPS"
+
+    def options(self) -> dict[str, Any]:
+        return {"fps": self.fps}
+
+    def plan(self, sequence: Sequence) -> list[RunPlan]:
+        return [RunPlan(1, 0, np.asarray(sequence.ground_truth[0], dtype=np.float64))]
+
+    def execute(self, tracker: Tracker, sequence: Sequence, plan: RunPlan,
+                on_frame: Callable[[], None] | None = None) -> RunRecord:
+        n = len(sequence)
+        period = 1.0 / self.fps
+        times = np.full(n, np.nan)
+        seen = np.zeros(n, dtype=bool)
+        own = np.full((n, 4), np.nan)  # the tracker's box on the frames it processed
+        free = 0.0  # when the tracker is free again, on the camera's clock
+        with FramePrefetcher(sequence, start=0) as frames:
+            for k, image in enumerate(frames):
+                if k == 0:
+                    times[0] = timed_init(tracker, image, plan.init_box)
+                    own[0] = plan.init_box
+                    seen[0] = True
+                    free = times[0]
+                # The tracker takes frame k if it is free before frame k + 1 arrives, i.e.
+                # frame k is the newest frame when it looks for one.
+                elif free < (k + 1) * period:
+                    box, _, seconds = timed_update(tracker, image, k)
+                    own[k], times[k], seen[k] = box, seconds, True
+                    free = max(free, k * period) + seconds
+                if on_frame is not None:
+                    on_frame()
+        source, _ = realtime_schedule(times, seen, self.fps)
+        boxes = own[source]
+        seen_text = "".join(f"{int(s)}\n" for s in seen)
+        files = {"_time": format_times(times), "_seen": seen_text, "": format_boxes(boxes)}
+        return RunRecord(files, frames=n, boxes=boxes, times=times)
+
+    def replay(self, tracker: Tracker, sequence: Sequence, seen: np.ndarray,
+               times: np.ndarray) -> np.ndarray:
+        """The boxes of a stored run, recomputed: ``tracker`` processes exactly the frames
+        ``seen`` marks and the stored ``times`` drive the schedule, so a deterministic
+        tracker gives back the stored boxes bit for bit whatever this machine's speed."""
+        seen = np.asarray(seen, dtype=bool)
+        own = np.full((len(sequence), 4), np.nan)
+        own[0] = sequence.ground_truth[0]
+        with FramePrefetcher(sequence, start=0) as frames:
+            for k, image in enumerate(frames):
+                if k == 0:
+                    timed_init(tracker, image, own[0])
+                elif seen[k]:
+                    own[k] = timed_update(tracker, image, k)[0]
+        source, _ = realtime_schedule(np.asarray(times, dtype=np.float64), seen, self.fps)
+        return own[source]

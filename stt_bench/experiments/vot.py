@@ -1,0 +1,89 @@
+"""stt_bench.experiments.base.vot: split from stt_bench.experiments.base."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from stt_bench.contract.tracker import Tracker
+from stt_bench.datasets.base import Sequence
+from stt_bench.execution.loop import FramePrefetcher, timed_init, timed_update
+from stt_bench.experiments.base import Experiment, RunPlan, RunRecord
+
+__all__ = ["VotSupervised"]
+
+
+def _valid_box(box: np.ndarray) -> bool:
+    return bool(np.all(np.isfinite(box)) and box[2] > 0 and box[3] > 0)
+
+
+class VotSupervised(Experiment):
+    """VOT's reset-based (supervised) protocol: a failure (overlap 0 with the ground truth)
+    is recorded, and the tracker is initialised again ``skip`` frames later.
+
+    Overlaps are vot-toolkit's (pixel IoU, bounded by the image): see
+    :mod:`stt_bench.evaluation.vot`, which also scores the runs (accuracy, robustness, EAO).
+    ``repetitions`` runs per sequence, each with its own seed (VOT runs 15 for stochastic
+    trackers). The tracker's ``init`` is called again on each re-initialisation.
+    """
+
+    name = "vot-supervised"
+    TITLE = "VOT supervised"
+    kind = "vot"
+
+    def __init__(self, skip: int = 5, burnin: int = 10, repetitions: int = 1,
+                 eao_low: int = 100, eao_high: int = 356) -> None:
+        if skip < 1 or burnin < 0 or repetitions < 1 or not 0 <= eao_low <= eao_high:
+            raise ValueError("vot-supervised: expected skip >= 1, burnin >= 0, repetitions "
+                             f">= 1, 0 <= eao_low <= eao_high; got {skip}, {burnin}, "
+                             f"{repetitions}, {eao_low}, {eao_high}")
+        self.skip, self.burnin, self.repetitions = int(skip), int(burnin), int(repetitions)
+        self.eao_low, self.eao_high = int(eao_low), int(eao_high)
+
+    def options(self) -> dict[str, Any]:
+        return {"skip": self.skip, "burnin": self.burnin, "repetitions": self.repetitions,
+                "eao_low": self.eao_low, "eao_high": self.eao_high}
+
+    def plan(self, sequence: Sequence) -> list[RunPlan]:
+        box = np.asarray(sequence.ground_truth[0], dtype=np.float64)
+        return [RunPlan(i, 0, box) for i in range(1, self.repetitions + 1)]
+
+    def execute(self, tracker: Tracker, sequence: Sequence, plan: RunPlan,
+                on_frame: Callable[[], None] | None = None) -> RunRecord:
+        from stt_bench.evaluation.vot import vot_overlap
+        from stt_bench.results.vot_files import (
+            TrajectoryCodes,
+            format_vot_times,
+            format_vot_trajectory,
+        )
+
+        gt = np.asarray(sequence.ground_truth, dtype=np.float64)
+        bounds = sequence.frame_size()
+        entries: list[Any] = []
+        times = np.full(len(gt), np.nan)
+        tracking, next_init = False, 0
+        with FramePrefetcher(sequence, start=0) as frames:
+            for k, image in enumerate(frames):
+                if not tracking and k >= next_init:
+                    if _valid_box(gt[k]):  # (re)initialise on the first frame that can
+                        times[k] = timed_init(tracker, image, gt[k], k)
+                        entries.append(int(TrajectoryCodes.INITIALIZATION))
+                        tracking = True
+                    else:
+                        entries.append(int(TrajectoryCodes.UNKNOWN))
+                        next_init = k + 1
+                elif tracking:
+                    box, _, times[k] = timed_update(tracker, image, k)
+                    if vot_overlap(box[None], gt[k][None], bounds)[0] <= 0:
+                        entries.append(int(TrajectoryCodes.FAILURE))
+                        tracking, next_init = False, k + self.skip
+                    else:
+                        entries.append(tuple(float(v) for v in box))
+                else:
+                    entries.append(int(TrajectoryCodes.UNKNOWN))
+                if on_frame is not None:
+                    on_frame()
+        files = {"_time.value": format_vot_times(times), "": format_vot_trajectory(entries)}
+        return RunRecord(files, frames=len(gt), times=times)
