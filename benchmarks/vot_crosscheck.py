@@ -49,6 +49,8 @@ from typing import Any
 
 import numpy as np
 
+from stt_bench.results import vot_files as vf
+
 TRACKER = "simulated"
 EXPERIMENT = "baseline"
 SKIP = 5
@@ -338,13 +340,13 @@ def compute_ours(inputs: dict[str, Any]) -> dict[str, Any]:
         for s in inputs["sequences"]:
             gt_path = Path(tmp) / f"{s['name']}_gt.txt"
             gt_path.write_text("".join(x + "\n" for x in s["groundtruth"]))
-            gt_traj = va.read_vot_trajectory(gt_path)  # NaN lines read as code 0 -> NaN box
+            gt_traj = vf.read_vot_trajectory(gt_path)  # NaN lines read as code 0 -> NaN box
             runs = []
             for rep, lines in enumerate(s["runs"], start=1):
-                path = va.vot_trajectory_path(tmp, TRACKER, EXPERIMENT, s["name"], rep)
+                path = vf.vot_trajectory_path(tmp, TRACKER, EXPERIMENT, s["name"], rep)
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_text("".join(x + "\n" for x in lines))
-                runs.append(va.read_vot_trajectory(path))
+                runs.append(vf.read_vot_trajectory(path))
             seqs.append((s, gt_traj.boxes, runs, (s["width"], s["height"])))
 
     out: dict[str, Any] = {}

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from stt_bench.datasets.base import DatasetError
+from stt_bench.results import vot_files
 from stt_bench.results.store import ResultFileError
 
 LOADED, CLEAR, OTHER = "loaded", "clear error", "other exception"
@@ -133,7 +134,6 @@ class Reader:
 
 def readers() -> list[Reader]:
     from stt_bench.datasets import config, otb, vot
-    from stt_bench.evaluation import vot as vot_analysis
     from stt_bench.results.matfiles import read_mat_result
     from stt_bench.results.parser import exact_boxes, exact_times, read_boxes, read_times
     from stt_bench.results.runs import read_seen
@@ -172,9 +172,9 @@ def readers() -> list[Reader]:
                _vector(np.float64), rf),
         Reader("foreign OTB .mat", "seq_kcf.mat", _mat_bytes, read_mat_result, _mat,
                rf, line_based=False, isolate=True),
-        Reader("vot trajectory", "seq_001.txt", traj, vot_analysis.read_vot_trajectory,
+        Reader("vot trajectory", "seq_001.txt", traj, vot_files.read_vot_trajectory,
                _trajectory, rf),
-        Reader("vot times", "seq_time.value", times, vot_analysis.read_vot_times,
+        Reader("vot times", "seq_time.value", times, vot_files.read_vot_times,
                _vector(np.float64), rf),
         Reader("reports read_seen", "seq_seen.txt", b"1\n1\n0\n1\n",
                lambda p: read_seen(p, 4), _vector(bool, 4), rf,

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from stt_bench.evaluation import vot as va
+from stt_bench.results import vot_files as vf
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
@@ -31,30 +32,30 @@ THIRD = [5.0, 0.0, 10.0, 10.0]  # overlap 50 / 150 = 1/3
 def test_write_is_the_toolkit_text_and_reads_back(tmp_path: Path) -> None:
     entries = [1, [10, 20.5, 30.1, 40], [-1.25, 0, 3, 4], 2, 0, 0, 0, 0, 1, [1, 2, 3, 4]]
     path = tmp_path / "seq_001.txt"
-    va.write_vot_trajectory(path, entries)
+    vf.write_vot_trajectory(path, entries)
     assert path.read_text() == ("1\n10.0,20.5,30.100000381469727,40.0\n-1.25,0.0,3.0,4.0\n"
                                 "2\n0\n0\n0\n0\n1\n1.0,2.0,3.0,4.0\n")
-    back = va.read_vot_trajectory(path)
+    back = vf.read_vot_trajectory(path)
     assert back.codes.tolist() == [1, -1, -1, 2, 0, 0, 0, 0, 1, -1]
     assert back.failures.tolist() == [3] and back.initializations.tolist() == [0, 8]
     assert np.isnan(back.boxes[0]).all()
     np.testing.assert_array_equal(back.boxes[1], np.float32([10, 20.5, 30.1, 40]))
     # Writing what was read gives the same text; no temporary file is left behind.
     again = tmp_path / "again.txt"
-    va.write_vot_trajectory(again, back)
+    vf.write_vot_trajectory(again, back)
     assert again.read_text() == path.read_text()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["again.txt", "seq_001.txt"]
 
 
 def test_write_replaces_atomically_and_keeps_the_old_file_on_bad_input(tmp_path: Path) -> None:
     path = tmp_path / "s_001.txt"
-    va.write_vot_trajectory(path, [1, [1, 2, 3, 4]])
-    va.write_vot_trajectory(path, [1, 2])
+    vf.write_vot_trajectory(path, [1, [1, 2, 3, 4]])
+    vf.write_vot_trajectory(path, [1, 2])
     assert path.read_text() == "1\n2\n"
     with pytest.raises(ValueError, match="code 7"):
-        va.write_vot_trajectory(path, [1, 7])
+        vf.write_vot_trajectory(path, [1, 7])
     with pytest.raises(ValueError, match="non-finite"):
-        va.write_vot_trajectory(path, [1, [1, math.nan, 3, 4]])
+        vf.write_vot_trajectory(path, [1, [1, math.nan, 3, 4]])
     assert path.read_text() == "1\n2\n"
     assert [p.name for p in tmp_path.iterdir()] == ["s_001.txt"]
 
@@ -62,7 +63,7 @@ def test_write_replaces_atomically_and_keeps_the_old_file_on_bad_input(tmp_path:
 def test_read_polygons_nan_and_codes_like_the_toolkit(tmp_path: Path) -> None:
     path = tmp_path / "p.txt"
     path.write_text("1\n1,2,5,2,5,6,1,6\n3.0,1.0,4.0,2.0,1.0,5.0\nnan,nan,nan,nan\n2.0\n 0 \n")
-    traj = va.read_vot_trajectory(path)
+    traj = vf.read_vot_trajectory(path)
     assert traj.codes.tolist() == [1, -1, -1, 0, 2, 0]
     np.testing.assert_array_equal(traj.boxes[1], [1, 2, 4, 4])  # axis-aligned box of the polygon
     np.testing.assert_array_equal(traj.boxes[2], [1, 1, 3, 4])
@@ -82,7 +83,7 @@ def test_read_malformed_names_file_line_and_expectation(tmp_path: Path, text: st
     path = tmp_path / "bad_001.txt"
     path.write_text(text)
     with pytest.raises(ValueError) as err:
-        va.read_vot_trajectory(path)
+        vf.read_vot_trajectory(path)
     msg = str(err.value)
     assert str(path) in msg and f"line {line}" in msg and what in msg and "expected" in msg
 
@@ -91,25 +92,25 @@ def test_read_rejects_binary_and_missing_files(tmp_path: Path) -> None:
     path = tmp_path / "seq_001.bin"
     path.write_bytes(b"\x01\x00\x02\x00\x00\x00")
     with pytest.raises(ValueError, match="binary"):
-        va.read_vot_trajectory(path)
+        vf.read_vot_trajectory(path)
     with pytest.raises(ValueError, match="cannot read"):
-        va.read_vot_trajectory(tmp_path / "missing.txt")
+        vf.read_vot_trajectory(tmp_path / "missing.txt")
 
 
 def test_result_layout_and_times(tmp_path: Path) -> None:
     traj, times = [1, [1, 2, 3, 4], 2, 0], [0.25, 0.01, 0.5, None]
-    tpath, time_path = va.write_vot_result(tmp_path, "trk", "baseline", "seq", traj, times,
+    tpath, time_path = vf.write_vot_result(tmp_path, "trk", "baseline", "seq", traj, times,
                                            repetition=2)
     assert tpath == tmp_path / "trk" / "baseline" / "seq" / "seq_002.txt"
     assert time_path == tmp_path / "trk" / "baseline" / "seq" / "seq_002_time.value"
     assert time_path.read_text() == "0.25\n0.01\n0.5\n\n"
-    np.testing.assert_array_equal(va.read_vot_times(time_path), [0.25, 0.01, 0.5, np.nan])
-    assert va.write_vot_result(tmp_path, "t", "e", "s", traj)[1] is None
+    np.testing.assert_array_equal(vf.read_vot_times(time_path), [0.25, 0.01, 0.5, np.nan])
+    assert vf.write_vot_result(tmp_path, "t", "e", "s", traj)[1] is None
     with pytest.raises(ValueError, match="3 times for 4 frames"):
-        va.write_vot_result(tmp_path, "t", "e", "s", traj, times[:3])
+        vf.write_vot_result(tmp_path, "t", "e", "s", traj, times[:3])
     time_path.write_text("0.1\nfast\n")
     with pytest.raises(ValueError, match="line 2"):
-        va.read_vot_times(time_path)
+        vf.read_vot_times(time_path)
 
 
 # --------------------------------------------------------------------------- overlap
@@ -213,14 +214,14 @@ def _read_inputs(fix: dict, tmp_path: Path) -> list[tuple[dict, np.ndarray, list
         gt_path.write_text("".join(line + "\n" for line in s["groundtruth"]))
         runs = []
         for rep, lines in enumerate(s["runs"], start=1):
-            path = va.vot_trajectory_path(tmp_path / "results", "t", "baseline", s["name"], rep)
+            path = vf.vot_trajectory_path(tmp_path / "results", "t", "baseline", s["name"], rep)
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text("".join(line + "\n" for line in lines))
-            runs.append(va.read_vot_trajectory(path))
+            runs.append(vf.read_vot_trajectory(path))
             # Our writer reproduces the file the toolkit read.
-            va.write_vot_trajectory(path.with_suffix(".again"), runs[-1])
+            vf.write_vot_trajectory(path.with_suffix(".again"), runs[-1])
             assert path.with_suffix(".again").read_text() == path.read_text()
-        out.append((s, va.read_vot_trajectory(gt_path).boxes, runs))
+        out.append((s, vf.read_vot_trajectory(gt_path).boxes, runs))
     return out
 
 

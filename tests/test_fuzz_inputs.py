@@ -15,6 +15,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from stt_bench.results import matfiles
 from tests.fuzz_cases import CLEAR, FS_KINDS, KINDS, LOADED, OTHER, readers, run_one
 
 READERS = readers()
@@ -58,15 +59,13 @@ def test_a_crashing_mat_reader_costs_one_file_only(tmp_path: Path, monkeypatch) 
     import os
     import signal
 
-    from stt_bench.results import discovery as foreign
-
     mat = next(r for r in READERS if r.filename.endswith(".mat"))
     path = tmp_path / "seq_kcf.mat"
     path.write_bytes(mat.sample())
-    reader = foreign._MatReader()  # its child is forked after the patch below, so it crashes
-    monkeypatch.setattr(foreign, "_read_mat",
+    reader = matfiles._MatReader()  # its child is forked after the patch below, so it crashes
+    monkeypatch.setattr(matfiles, "_read_mat",
                         lambda p: os.kill(os.getpid(), signal.SIGSEGV))
-    with pytest.raises(foreign.ResultFileError,
+    with pytest.raises(matfiles.ResultFileError,
                        match=r"seq_kcf\.mat: the MATLAB reader \(scipy\) crashed on this "
                              r"file \(signal 11\)"):
         reader.read(path)

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from stt_bench.datasets.base import Dataset, Sequence
 from stt_bench.evaluation.scoring import evaluate_results
 from stt_bench.reports import run_report
+from stt_bench.results import matfiles
 from stt_bench.results.discovery import find_results
 from stt_bench.results.matfiles import read_mat_result
 from stt_bench.results.store import ResultFileError
@@ -183,21 +184,20 @@ def test_a_crash_in_the_mat_reader_is_one_error_naming_the_file(
     import os
     import signal
 
-    import stt_bench.results.discovery as foreign
 
     def crash(path: Path) -> None:
         os.kill(os.getpid(), signal.SIGSEGV)
 
-    real = foreign._read_mat
-    foreign._MAT_READER.stop()  # the next reader child is forked with the crashing reader
-    monkeypatch.setattr(foreign, "_read_mat", crash)
+    real = matfiles._read_mat
+    matfiles._MAT_READER.stop()  # the next reader child is forked with the crashing reader
+    monkeypatch.setattr(matfiles, "_read_mat", crash)
     path = tmp_path / "basketball_KCF.mat"
     path.write_bytes(b"MATLAB 5.0 MAT-file")
     with pytest.raises(ResultFileError, match=r"basketball_KCF\.mat: the MATLAB reader "
                                               r"\(scipy\) crashed on this file \(signal 11\)"):
         read_mat_result(path)
     # the next file gets a fresh reader
-    monkeypatch.setattr(foreign, "_read_mat", real)
+    monkeypatch.setattr(matfiles, "_read_mat", real)
     scipy_io = pytest.importorskip("scipy.io")
     good = tmp_path / "basketball_CSK.mat"
     scipy_io.savemat(good, {"result": np.ones((3, 4))})

@@ -12,6 +12,7 @@ from stt_bench.datasets.base import Dataset
 from stt_bench.evaluation import bootstrap_difference
 from stt_bench.evaluation import vot as va
 from stt_bench.experiments.vot import VotSupervised
+from stt_bench.results import vot_files as vf
 from stt_bench.results.store import ResultStore
 from stt_bench.results.timing import fps_summary
 
@@ -71,11 +72,11 @@ def evaluate_vot(dataset: Dataset, results_dir: Path, experiment: VotSupervised,
                     break
                 if not path.is_file():
                     break
-                runs.append(va.read_vot_trajectory(path))
+                runs.append(vf.read_vot_trajectory(path))
                 times = store.run_path(dataset.name, name, seq.name, experiment.folder, index,
                                        "_time.value")
                 if times.is_file():
-                    speeds.append(fps_summary(va.read_vot_times(times))["fps"])
+                    speeds.append(fps_summary(vf.read_vot_times(times))["fps"])
             if len(runs) < experiment.repetitions:
                 if seq.name not in failed:
                     missing.append(seq.name)

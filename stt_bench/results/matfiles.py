@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stt_bench.results.store import ResultFileError
+from stt_bench.errors import ResultFileError
 
 __all__ = ["read_mat_result"]
 
