@@ -2,6 +2,6 @@
 
 import sys
 
-from stt_bench.cli.app import main
+from stt_bench.cli import main
 
 sys.exit(main())

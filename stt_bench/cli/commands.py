@@ -1,4 +1,5 @@
-"""stt_bench.cli.app.commands: split from stt_bench.cli.app."""
+"""The commands behind ``stt-bench run / report / list / train / serve``: each turns its
+parsed arguments into one call of the Python API."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""stt_bench.cli.app.options: split from stt_bench.cli.app."""
+"""Parsing helpers shared by the commands: comma lists and ``--set NAME.PARAM=VALUE``."""
 
 from __future__ import annotations
 

@@ -1,1 +1,1 @@
-"""contract."""
+"""The plugin contract."""

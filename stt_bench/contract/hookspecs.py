@@ -1,4 +1,4 @@
-"""The whole plugin contract of stt-bench, in one file (the pytest / pluggy model).
+"""The hooks of stt-bench's plugin contract (the pytest / pluggy model).
 
 A plugin is a module (or object) with functions marked ``@stt_bench.hookimpl`` and named
 after the hooks below. Register it with an entry point in the ``stt_bench`` group, with
@@ -9,15 +9,17 @@ after the hooks below. Register it with an entry point in the ``stt_bench`` grou
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import pluggy
+
+from stt_bench.contract.params import NoParams
 
 if TYPE_CHECKING:  # annotations only: `import stt_bench` stays free of argparse
     import argparse
 
-__all__ = ["COMMAND_GROUPS", "PROJECT", "CommandSpec", "hookimpl", "hookspec"]
+__all__ = ["COMMAND_GROUPS", "PROJECT", "CommandSpec", "ExperimentSpec", "hookimpl", "hookspec"]
 
 PROJECT = "stt_bench"
 
@@ -59,6 +61,24 @@ class CommandSpec:
         return f"{self.group} {self.name}"
 
 
+@dataclass(frozen=True)
+class ExperimentSpec:
+    """What a plugin contributes for one experiment (an evaluation protocol).
+
+    ``factory(options)`` returns a fresh :class:`stt_bench.Experiment`; ``options`` is an
+    instance of the ``options`` dataclass: its defaults plus ``--set NAME.OPTION=VALUE``
+    (typed like a tracker's Params). The experiment it builds declares its result files and
+    its kind, by which the evaluation picks an analysis (see docs/plugins.md). ``source`` is
+    filled in by the registry with the plugin that contributed the spec.
+    """
+
+    name: str
+    factory: Callable[[Any], Any]
+    options: type = NoParams
+    description: str = ""
+    source: str = field(default="", compare=False)
+
+
 @hookspec
 def stt_bench_trackers() -> list:  # list[stt_bench.TrackerSpec]
     """Return the :class:`stt_bench.TrackerSpec` objects this plugin contributes."""
@@ -73,3 +93,9 @@ def stt_bench_datasets() -> list:  # list[stt_bench.DatasetSpec]
 def stt_bench_cli_commands() -> list:  # list[CommandSpec]
     """Return the :class:`CommandSpec` objects (``stt-bench dataset`` actions) this plugin
     contributes."""
+
+
+@hookspec
+def stt_bench_experiments() -> list:  # list[ExperimentSpec]
+    """Return the :class:`ExperimentSpec` objects (protocols: ``--experiment NAME``) this
+    plugin contributes."""

@@ -1,4 +1,5 @@
-"""stt_bench.datasets.importing: split from stt_bench.media.video."""
+"""``stt-bench dataset import``: a video (plus optional ground truth) becomes an OTB-layout
+sequence folder."""
 
 from __future__ import annotations
 

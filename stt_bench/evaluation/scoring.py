@@ -1,4 +1,7 @@
-"""stt_bench.evaluation.scoring: split from stt_bench.reports."""
+"""Scoring stored results: find them, check them and evaluate them, per experiment.
+
+The evaluation step of the pipeline (results on disk -> scores); the reports only format
+what these functions return."""
 
 from __future__ import annotations
 

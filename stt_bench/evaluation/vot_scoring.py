@@ -1,4 +1,5 @@
-"""stt_bench.evaluation.vot_scoring: split from stt_bench.reports.vot."""
+"""Scoring the stored runs of a VOT supervised experiment: accuracy, robustness and EAO per
+tracker, with paired bootstrap intervals against the best."""
 
 from __future__ import annotations
 

@@ -1,1 +1,1 @@
-"""execution."""
+"""Running trackers: the timed loop, jobs, the runner and its executors, the manifest."""

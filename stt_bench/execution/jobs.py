@@ -1,4 +1,5 @@
-"""stt_bench.execution.jobs: split from stt_bench.execution.runner."""
+"""One job = one run of one tracker on one sequence: its seed, its computation and the
+writing of its files."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""stt_bench.execution.threads: split from stt_bench.execution.runner."""
+"""Thread counts of a job's process, and where a job ran."""
 
 from __future__ import annotations
 

@@ -1,1 +1,1 @@
-"""experiments."""
+"""Experiments: how a sequence becomes runs, and how one run drives a tracker."""

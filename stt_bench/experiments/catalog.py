@@ -1,4 +1,4 @@
-"""stt_bench.experiments.base.catalog: split from stt_bench.experiments.base."""
+"""The experiments by name."""
 
 from __future__ import annotations
 

@@ -1,4 +1,6 @@
-"""stt_bench.experiments.base.otb: split from stt_bench.experiments.base."""
+"""OTB's experiments: OPE, TRE (20 start frames) and SRE (12 perturbed initial boxes), with
+the toolkit's rules for start frames and shifted boxes (``splitSeqTRE.m``,
+``shiftInitBB.m``)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""stt_bench.experiments.base.realtime: split from stt_bench.experiments.base."""
+"""The real-time experiment: a camera at a fixed frame rate that the tracker must keep up with."""
 
 from __future__ import annotations
 

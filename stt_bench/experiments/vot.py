@@ -1,4 +1,4 @@
-"""stt_bench.experiments.base.vot: split from stt_bench.experiments.base."""
+"""VOT's reset-based (supervised) experiment."""
 
 from __future__ import annotations
 

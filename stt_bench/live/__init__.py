@@ -1,1 +1,1 @@
-"""live."""
+"""Live tracking (``stt-bench track``): sources in, one box per frame out."""

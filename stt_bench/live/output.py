@@ -1,4 +1,4 @@
-"""stt_bench.live.session.output: split from stt_bench.live.session."""
+"""Where live results go: JSON lines and an overlay video."""
 
 from __future__ import annotations
 

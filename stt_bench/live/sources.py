@@ -1,4 +1,4 @@
-"""stt_bench.live.session.sources: split from stt_bench.live.session."""
+"""Live sources: video files, cameras, stream URLs and image folders, as RGB frames."""
 
 from __future__ import annotations
 

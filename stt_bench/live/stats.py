@@ -1,4 +1,4 @@
-"""stt_bench.live.session.stats: split from stt_bench.live.session."""
+"""Latency and rate summaries of a live session."""
 
 from __future__ import annotations
 

@@ -1,1 +1,1 @@
-"""media."""
+"""Image and video decoding: what turns a frame's file (or a video's frame) into RGB pixels."""

@@ -1,4 +1,5 @@
-"""stt_bench.media.images: split from stt_bench.datasets.base."""
+"""Reading one image (or one video frame) as an RGB array, with one clear error for a file
+that is missing, empty or not an image."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""stt_bench.results.store.matfiles: split from stt_bench.results.discovery."""
+"""OTB MATLAB result files (``*.mat``), read in a separate reader process: scipy crashing
+on a corrupt file costs that file, never the report."""
 
 from __future__ import annotations
 

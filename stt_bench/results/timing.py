@@ -1,4 +1,4 @@
-"""stt_bench.results.store.timing: split from stt_bench.results.store."""
+"""Speed figures of a run from its per-frame seconds."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""stt_bench.results.store.vot_files: split from stt_bench.evaluation.vot."""
+"""vot-toolkit's trajectory model and file format: ``1`` / ``2`` / ``0`` codes and regions,
+per-frame ``_time.value`` files, and their paths."""
 
 from __future__ import annotations
 

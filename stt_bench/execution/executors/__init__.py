@@ -1,1 +1,1 @@
-"""executors."""
+"""Executors: this process, watched child processes, or a Dask cluster."""

@@ -1,4 +1,4 @@
-"""stt_bench.execution.executors.base: split from stt_bench.execution.runner."""
+"""The executor interface: where the runner's jobs are computed."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""stt_bench.execution.executors.local: split from stt_bench.execution.runner."""
+"""Executors without a watchdog: this process, or a process pool (``--timeout-frame 0``)."""
 
 from __future__ import annotations
 
