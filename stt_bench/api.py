@@ -1,9 +1,9 @@
-"""The Python API: run, evaluate, report, load_tracker, load_dataset.
+"""The Python API as functions: run, evaluate, report, load_tracker, load_dataset, track.
 
-The command line calls exactly these functions (``stt-bench run`` is :func:`run` then
-:func:`report`), so a notebook and the CLI never behave differently: the same dataset
-selection (a dataset with a ``test`` split is cut to it unless ``split="all"`` or
-``sequences`` are named), the same experiments, executors and result layout.
+Each of run / evaluate / report is a thin wrapper around :class:`stt_bench.Benchmark`, the
+bound object the command line itself builds, so a notebook and the CLI never behave
+differently: the same dataset selection (a dataset with a ``test`` split is cut to it unless
+``split="all"`` or ``sequences`` are named), the same experiments, executors and layout.
 
     import stt_bench
     summary = stt_bench.run(["kcf", "csrt"], "stt-synth", results="results")
@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
 from stt_bench.errors import UsageError
+from stt_bench.execution.settings import DEFAULT_DATASET
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -30,11 +31,8 @@ if TYPE_CHECKING:
     from stt_bench.experiments.base import Experiment
     from stt_bench.registry import Registry
 
-__all__ = ["UsageError", "evaluate", "load_dataset", "load_tracker", "make_executor", "report",
-           "run", "select_dataset", "track"]
-
-DEFAULT_DATASET = "stt-synth"
-
+__all__ = ["DEFAULT_DATASET", "UsageError", "evaluate", "load_dataset", "load_tracker",
+           "make_executor", "make_experiment", "report", "run", "select_dataset", "track"]
 
 
 def _registry(plugins: Sequence[str] = ()) -> Registry:
@@ -90,16 +88,17 @@ def load_tracker(name: str, overrides: Mapping[str, Any] | None = None, seed: in
     return _registry(plugins).make_tracker(name, values, seed)
 
 
-def make_experiment(experiment: str | Experiment, fps: float | None = None) -> Experiment:
-    from stt_bench.experiments.base import Experiment as _Experiment
-    from stt_bench.experiments.catalog import make_experiment as _make
+def make_experiment(experiment: str | Experiment, fps: float | None = None, *,
+                    options: Mapping[str, Any] | None = None,
+                    plugins: Sequence[str] = ()) -> Experiment:
+    """An experiment by registered name with ``options`` (``fps``: realtime's, ignored by
+    experiments without one, as ``--fps`` always was); an Experiment is returned as is."""
+    from stt_bench.benchmark import Benchmark
 
-    if isinstance(experiment, _Experiment):
+    if not isinstance(experiment, str):
         return experiment
-    try:
-        return _make(experiment, fps=fps)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    return Benchmark(experiment=experiment, options=options, fps=fps,
+                     plugins=plugins).experiment
 
 
 def make_executor(executor: str | Executor = "local", *, jobs: int = 1,
@@ -135,7 +134,8 @@ def make_executor(executor: str | Executor = "local", *, jobs: int = 1,
 def run(trackers: Sequence[str] | str, dataset: str | Dataset = DEFAULT_DATASET, *,
         root: str | Path | None = None, split: str | None = None,
         sequences: Sequence[str] | None = None, experiment: str | Experiment = "ope",
-        fps: float | None = None, results: str | Path = "results",
+        fps: float | None = None, options: Mapping[str, Any] | None = None,
+        results: str | Path = "results",
         params: Mapping[str, Mapping[str, Any]] | None = None, seed: int = 0, jobs: int = 1,
         threads: int | None = None, executor: str | Executor = "local",
         scheduler: str | None = None, timing: str = "parallel", force: bool = False,
@@ -145,54 +145,32 @@ def run(trackers: Sequence[str] | str, dataset: str | Dataset = DEFAULT_DATASET,
         memory_limit: float | str | None = "auto") -> RunSummary:
     """Run ``trackers`` on ``dataset`` under ``experiment`` and store the results.
 
-    ``params[tracker]`` holds parameter overrides (values or ``--set`` strings). Complete
-    runs under ``results`` are skipped (resume) unless ``force``. On this machine the jobs
-    run in ``jobs`` watched child processes: a tracker that gives no frame for
-    ``timeout_frame`` seconds, or whose run exceeds ``timeout_seq``, or whose process uses
-    more than ``memory_limit`` MiB (``"auto"``: 80% of the machine's memory), is killed and
-    recorded as failed with its frame, and the run goes on (None: no limit). Returns the
-    :class:`~stt_bench.execution.runner.RunSummary` (outcomes, failures, unavailable trackers).
+    ``params[tracker]`` holds parameter overrides (values or ``--set`` strings), ``options``
+    the experiment's (``fps`` is realtime's). Complete runs under ``results`` are skipped
+    (resume) unless ``force``. On this machine the jobs run in ``jobs`` watched child
+    processes: a tracker that gives no frame for ``timeout_frame`` seconds, or whose run
+    exceeds ``timeout_seq``, or whose process uses more than ``memory_limit`` MiB
+    (``"auto"``: 80% of the machine's memory), is killed and recorded as failed with its
+    frame, and the run goes on (None: no limit). Returns the
+    :class:`~stt_bench.execution.runner.RunSummary` (outcomes, failures, unavailable
+    trackers). Same as ``Benchmark(dataset, ...).run(trackers, ...)``.
     """
-    from stt_bench.contract.tracker import build_params
-    from stt_bench.execution.runner import run_benchmark
+    from stt_bench.benchmark import Benchmark
 
-    names = [t for t in (trackers.split(",") if isinstance(trackers, str) else trackers) if t]
-    if not names:
-        raise UsageError("--trackers needs at least one name (see `stt-bench list trackers`)")
-    registry = _registry(plugins)
-    overrides = {k: dict(v) for k, v in (params or {}).items()}
-    unknown = sorted(set(overrides) - set(names))
-    if unknown:
-        raise UsageError(f"parameters given for {', '.join(unknown)}, which is not among the "
-                         f"trackers ({', '.join(names)})")
-    for name in names:  # fail fast on unknown names and bad parameters before loading data
-        build_params(registry.tracker_spec(name), overrides.get(name))
-    ds = select_dataset(dataset, root=root, split=split, sequences=sequences,
-                        registry=registry)
-    if len(ds) == 0:
-        raise UsageError(f"dataset {ds.name!r} selection is empty")
-    exp = make_experiment(experiment, fps)
-    ex = make_executor(executor, jobs=jobs, threads=threads, scheduler=scheduler,
-                       timing=timing, plugins=plugins, registry=registry,
-                       timeout_frame=timeout_frame, timeout_seq=timeout_seq,
-                       memory_limit=memory_limit)
-    try:
-        return run_benchmark(registry, ds, names, Path(results), overrides=overrides,
-                             jobs=jobs, threads=threads, force=force, seed=seed,
-                             progress=progress, plugins=list(plugins),
-                             command=command if command is not None else sys.argv,
-                             experiment=exp, executor=ex, timeout_frame=timeout_frame,
-                             timeout_seq=timeout_seq, memory_limit=memory_limit)
-    finally:
-        close = getattr(ex, "close", None)
-        if callable(close):
-            close()
+    bench = Benchmark(dataset, root=root, split=split, sequences=sequences,
+                      experiment=experiment, options=options, fps=fps, results=results,
+                      plugins=plugins)
+    return bench.run(trackers, params=params, seed=seed, jobs=jobs, threads=threads,
+                     executor=executor, scheduler=scheduler, timing=timing, force=force,
+                     progress=progress, command=command, timeout_frame=timeout_frame,
+                     timeout_seq=timeout_seq, memory_limit=memory_limit)
 
 
 def evaluate(results: str | Path | Mapping[str, Mapping[str, Any]] = "results",
              dataset: str | Dataset = DEFAULT_DATASET, *, root: str | Path | None = None,
              split: str | None = None, sequences: Sequence[str] | None = None,
              experiment: str | Experiment = "ope", fps: float | None = None,
+             options: Mapping[str, Any] | None = None,
              trackers: Sequence[str] | None = None, preset: str = "otb",
              precision_threshold: float | None = None,
              plugins: Sequence[str] = ()) -> pd.DataFrame:
@@ -202,61 +180,30 @@ def evaluate(results: str | Path | Mapping[str, Mapping[str, Any]] = "results",
     Columns: tracker, sequence, experiment, success_auc, precision (at the dataset's
     threshold, or ``precision_threshold``), norm_precision, op50, op75, fps, frames; a
     real-time experiment adds seen and late, vot-supervised gives accuracy, failures and the
-    tracker's eao instead. Fractions in [0, 1].
+    tracker's eao instead. Fractions in [0, 1]. Same as
+    ``Benchmark(dataset, ...).evaluate(trackers, ...).to_frame()``.
     """
-    import pandas as pd
+    from stt_bench.benchmark import Benchmark, frame_of
 
-    from stt_bench.evaluation import evaluate as evaluate_boxes
-    from stt_bench.evaluation.scoring import evaluate_experiment, evaluate_results
-    from stt_bench.experiments.otb import OPE
-    from stt_bench.experiments.vot import VotSupervised
+    bench = Benchmark(dataset, root=root, split=split, sequences=sequences,
+                      experiment=experiment, options=options, fps=fps,
+                      results=results if not isinstance(results, Mapping) else "results",
+                      plugins=plugins)
+    if isinstance(results, Mapping):  # boxes in memory: scored as one-pass runs
+        from stt_bench.evaluation import evaluate as evaluate_boxes
 
-    ds = select_dataset(dataset, root=root, split=split, sequences=sequences,
-                        registry=_registry(plugins) if isinstance(dataset, str) else None)
-    exp = make_experiment(experiment, fps)
-    names = list(trackers) if trackers else None
-    if isinstance(exp, VotSupervised):
-        from stt_bench.evaluation.vot_scoring import evaluate_vot
-
-        vot = evaluate_vot(ds, Path(results), exp, names)  # type: ignore[arg-type]
-        rows = [{"tracker": t.name, "sequence": s, "experiment": exp.name,
-                 "accuracy": r.accuracy, "failures": r.failures, "eao": t.eao,
-                 "frames": int(r.length)}
-                for t in vot.trackers.values() for s, r in zip(t.sequences, t.per_sequence,
-                                                               strict=True)]
-        return pd.DataFrame(rows)
-    if isinstance(results, Mapping):
-        result = evaluate_boxes(ds, results, preset=preset,
+        result = evaluate_boxes(bench.dataset, results, preset=preset,
                                 precision_threshold=precision_threshold)
-    elif isinstance(exp, OPE):
-        result = evaluate_results(ds, Path(results), trackers=names,
-                                  precision_threshold=precision_threshold, preset=preset)[0]
-    else:
-        result = evaluate_experiment(ds, Path(results), exp, trackers=names,
-                                     precision_threshold=precision_threshold, preset=preset)[0]
-    rows = []
-    for t in result.trackers.values():
-        auc = t.sequence_auc()
-        for i, s in enumerate(t.sequences):
-            row = {"tracker": t.name, "sequence": s, "experiment": exp.name,
-                   "success_auc": float(auc[i]), "precision": float(t.precision_at[i]),
-                   "norm_precision": float(t.norm_precision[i, 20]),
-                   "op50": float(t.op_at[i, 0]), "op75": float(t.op_at[i, 1]),
-                   "fps": float(t.sequence_fps.get(s, float("nan"))),
-                   "frames": int(t.n_frames[i])}
-            for column, values in result.sequence_extras.get(t.name, {}).items():
-                row[column] = values.get(s, float("nan"))
-            rows.append(row)
-    columns = ["tracker", "sequence", "experiment", "success_auc", "precision",
-               "norm_precision", "op50", "op75", "fps", "frames"]
-    return pd.DataFrame(rows, columns=columns + sorted({k for r in rows for k in r}
-                                                       - set(columns)))
+        return frame_of(result, bench.experiment.name)
+    return bench.evaluate(trackers, preset=preset,
+                          precision_threshold=precision_threshold).to_frame()
 
 
 def report(results: str | Path = "results", dataset: str | Dataset = DEFAULT_DATASET, *,
            root: str | Path | None = None, split: str | None = None,
            sequences: Sequence[str] | None = None, experiment: str | Experiment = "ope",
-           fps: float | None = None, trackers: Sequence[str] | None = None, fmt: str = "md",
+           fps: float | None = None, options: Mapping[str, Any] | None = None,
+           trackers: Sequence[str] | None = None, fmt: str = "md",
            out: str | Path | None = None, preset: str = "otb",
            precision_threshold: float | None = None, plots: bool = True,
            stream: TextIO | None = None, log: TextIO | None = None,
@@ -271,29 +218,28 @@ def report(results: str | Path = "results", dataset: str | Dataset = DEFAULT_DAT
     sequence if ``qualitative_video``. ``per_sequence`` prints the per-sequence table instead
     of the summary; ``cache=False`` scores every result file afresh instead of reusing the
     evaluation of unchanged files. Returns the exit status (0, or 1 when a tracker has
-    failed sequences or nothing was found)."""
-    from stt_bench.reports import run_report
+    failed sequences or nothing was found). :meth:`stt_bench.Benchmark.report` returns the
+    same as data (a :class:`~stt_bench.benchmark.Report`)."""
+    from stt_bench.benchmark import Benchmark
 
-    # a Dataset given as such needs no registry (loading every plugin costs ~0.15 s)
-    ds = select_dataset(dataset, root=root, split=split, sequences=sequences,
-                        registry=_registry(plugins) if isinstance(dataset, str) else None)
-    return run_report(ds, Path(results), trackers=list(trackers) if trackers else None,
-                      fmt=fmt, out=Path(out) if out is not None else None,
-                      precision_threshold=precision_threshold, preset=preset, plots=plots,
-                      stream=stream if stream is not None else sys.stdout, log=log,
-                      experiment=make_experiment(experiment, fps),
-                      qualitative={"sequences": list(qualitative_sequences)
-                                   if qualitative_sequences else None,
-                                   "frames": list(qualitative_frames)
-                                   if qualitative_frames else None,
-                                   "video": qualitative_video},
-                      per_sequence=per_sequence, cache=cache)
+    bench = Benchmark(dataset, root=root, split=split, sequences=sequences,
+                      experiment=experiment, options=options, fps=fps, results=results,
+                      plugins=plugins)
+    rep = bench.report(out, trackers=trackers, fmt=fmt, preset=preset,
+                       precision_threshold=precision_threshold, plots=plots,
+                       qualitative_sequences=qualitative_sequences,
+                       qualitative_frames=qualitative_frames,
+                       qualitative_video=qualitative_video, per_sequence=per_sequence,
+                       cache=cache, log=log)
+    (stream if stream is not None else sys.stdout).write(rep.text)
+    return rep.status
 
 
 def track(source: Any, tracker: str | Tracker, init_box: Any = None, **kwargs: Any) -> Any:
     """Live tracking: ``for result in stt_bench.track("clip.mp4", "csrt", [x, y, w, h]):``
-    yields one :class:`stt_bench.live.session.LiveResult` per frame (the generator ``stt-bench track``
-    itself uses; keywords as :func:`stt_bench.live.session.track`: ``realtime``, ``params``, ...)."""
+    yields one :class:`stt_bench.live.session.LiveResult` per frame (the generator
+    ``stt-bench track`` itself uses; keywords as :func:`stt_bench.live.session.track`:
+    ``realtime``, ``params``, ...)."""
     from stt_bench.live.session import track as _track
 
     return _track(source, tracker, init_box, **kwargs)

@@ -12,7 +12,7 @@ import importlib.util
 import os
 import sys
 import warnings
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from importlib.metadata import entry_points
 from pathlib import Path
 from types import ModuleType
@@ -21,22 +21,24 @@ from typing import Any
 import pluggy
 
 from stt_bench.contract import hookspecs
-from stt_bench.contract.hookspecs import CommandSpec
+from stt_bench.contract.hookspecs import CommandSpec, ExperimentSpec
+from stt_bench.contract.params import build_options
 from stt_bench.contract.tracker import Tracker, TrackerSpec, TrackerUnavailable, build_params
 from stt_bench.datasets.base import Dataset, DatasetSpec
-from stt_bench.errors import RegistryError
+from stt_bench.errors import ParameterError, RegistryError
 
 __all__ = ["PluginWarning", "Registry", "RegistryError"]
 
 ENTRY_POINT_GROUP = "stt_bench"
 ENV_PLUGINS = "STT_BENCH_PLUGINS"
 
-_Spec = TrackerSpec | DatasetSpec | CommandSpec
+_Spec = TrackerSpec | DatasetSpec | CommandSpec | ExperimentSpec
 # hook -> the spec type it must return, and what a name clash calls its items
 _HOOKS: dict[str, tuple[type, str]] = {
     "stt_bench_trackers": (TrackerSpec, "trackers"),
     "stt_bench_datasets": (DatasetSpec, "datasets"),
     "stt_bench_cli_commands": (CommandSpec, "command line actions"),
+    "stt_bench_experiments": (ExperimentSpec, "experiments"),
 }
 
 
@@ -85,6 +87,7 @@ class Registry:
         self._trackers: dict[str, TrackerSpec] | None = None
         self._datasets: dict[str, DatasetSpec] | None = None
         self._commands: dict[str, CommandSpec] | None = None
+        self._experiments: dict[str, ExperimentSpec] | None = None
 
     def _warn(self, message: str) -> None:
         self.problems.append(message)
@@ -179,6 +182,32 @@ class Registry:
         spec = self.dataset_spec(name)
         return spec.load(Path(root).expanduser() if root is not None else None)
 
+    # --- experiments -------------------------------------------------------------------
+
+    def experiments(self) -> dict[str, ExperimentSpec]:
+        if self._experiments is None:
+            self._experiments = self._collect("stt_bench_experiments")
+        return self._experiments
+
+    def experiment_spec(self, name: str) -> ExperimentSpec:
+        specs = self.experiments()
+        if name not in specs:
+            raise RegistryError(f"unknown experiment {name!r}; choose one of: "
+                                f"{', '.join(specs) or '(none)'} (see `stt-bench list "
+                                "experiments`)")
+        return specs[name]
+
+    def make_experiment(self, name: str, options: Mapping[str, Any] | None = None) -> Any:
+        """A fresh experiment by name; ``options`` are values or ``--set`` strings of its
+        options dataclass (None values are left at their defaults)."""
+        spec = self.experiment_spec(name)
+        given = {k: v for k, v in (options or {}).items() if v is not None}
+        opts = build_options(spec.options, name, given, kind="experiment")
+        try:
+            return spec.factory(opts)
+        except ValueError as exc:  # the experiment's own check of its options
+            raise ParameterError(f"experiment {name!r}: {exc}") from None
+
     # --- command line ------------------------------------------------------------------
 
     def commands(self) -> dict[str, CommandSpec]:
@@ -193,7 +222,7 @@ def _with_source(spec: Any, plugin: str, version: str | None) -> Any:
 
     if not isinstance(spec, _Spec):
         raise RegistryError(f"plugin {plugin!r} returned {type(spec).__name__}, "
-                            "expected TrackerSpec, DatasetSpec or CommandSpec")
+                            "expected TrackerSpec, DatasetSpec, CommandSpec or ExperimentSpec")
     changes: dict[str, Any] = {"source": plugin}
     if isinstance(spec, TrackerSpec) and not spec.version and version:
         changes["version"] = version

@@ -1,4 +1,4 @@
-"""Command-line interface: argument parsing only; each command calls one function."""
+"""Command-line interface: argument parsing only; each command calls the Python API."""
 
 from __future__ import annotations
 
@@ -6,17 +6,15 @@ import argparse
 import sys
 import textwrap
 import warnings
+from collections.abc import Iterator
 from typing import Any
 
 from stt_bench import __version__
 from stt_bench.cli.commands import cmd_list, cmd_report, cmd_run, cmd_serve, cmd_train
-from stt_bench.errors import install_warning_format
+from stt_bench.errors import SttBenchError, install_warning_format, one_line
+from stt_bench.execution.settings import DEFAULT_DATASET
 
-DEFAULT_DATASET = "stt-synth"
-
-
-#: stt_bench.experiments.catalog.EXPERIMENTS, spelled out so that `--help` imports nothing heavy.
-EXPERIMENT_NAMES = ("ope", "tre", "sre", "realtime", "vot-supervised")
+__all__ = ["build_parser", "main", "plugin_commands"]
 
 
 EXAMPLES = """\
@@ -25,11 +23,11 @@ examples:
   stt-bench run --trackers kcf --dataset otb --root ~/data/OTB100 --jobs 2
   stt-bench run --trackers csrt --set csrt.padding=3 --sequences seq001,seq002
   stt-bench report --dataset otb --root ~/data/OTB100 --format latex --out report/
-  stt-bench run --trackers kcf,csrt,dsst,ours --experiment realtime --fps 30
+  stt-bench run --trackers kcf,csrt,dsst,ours --experiment realtime --set realtime.fps=30
   stt-bench run --trackers dsst --experiment vot-supervised --dataset vot --root ~/data/vot2018
   stt-bench serve --tracker dsst                      # TraX on stdio, for vot-toolkit
   stt-bench track --tracker csrt --source clip.mp4 --init 400,180,130,90 --realtime --jsonl -
-  stt-bench list trackers
+  stt-bench list trackers            # also: list datasets, list experiments
   stt-bench train --tracker ours --dataset stt-synth-full --split train --out ours.pt
 
 Results go to <results>/<dataset>/<tracker>/<sequence>.txt (x,y,w,h per frame) with
@@ -81,9 +79,43 @@ def _add_plugin_commands(ds_sub: Any, commands: list[Any]) -> None:
         cmd.set_defaults(func=spec.run)
 
 
-def build_parser(commands: list[Any] | None = None) -> argparse.ArgumentParser:
-    """The whole parser; ``commands``: plugin actions for ``stt-bench dataset`` (see
-    :func:`plugin_commands`)."""
+class ExperimentNames:
+    """The registered experiments' names, as argparse ``choices``: the registry is built
+    only when a name is checked or listed, so ``--help`` and a command without
+    ``--experiment`` load no plugin for it; ``--plugin`` modules given on the command line
+    count."""
+
+    def __init__(self, plugins: list[str]) -> None:
+        self.plugins = plugins
+        self._names: list[str] | None = None
+
+    def _load(self) -> list[str]:
+        if self._names is None:
+            from stt_bench.registry import Registry
+
+            self._names = list(Registry(self.plugins).experiments())
+        return self._names
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._load()
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._load())
+
+
+def _plugins_in(argv: list[str]) -> list[str]:
+    """The --plugin values of ``argv`` (before the real parser runs)."""
+    pre = argparse.ArgumentParser(add_help=False, exit_on_error=False)
+    pre.add_argument("--plugin", action="append", default=[])
+    try:
+        return pre.parse_known_args(argv)[0].plugin
+    except argparse.ArgumentError:  # a bare --plugin: the real parser says what is wrong
+        return []
+
+
+def _shared_parsers(plugins: list[str]) -> dict[str, argparse.ArgumentParser]:
+    """The option groups several commands share: --plugin, the dataset selection, the
+    experiment."""
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--plugin", action="append", metavar="MODULE_OR_FILE.py",
                         help="load a plugin module or .py file (repeatable); "
@@ -98,23 +130,22 @@ def build_parser(commands: list[Any] | None = None) -> argparse.ArgumentParser:
                                       "has splits, else all)")
     experiment = argparse.ArgumentParser(add_help=False)
     experiment.add_argument(
-        "--experiment", default="ope", choices=EXPERIMENT_NAMES,
-        help="protocol (default ope): tre = OTB's 20 start frames, sre = OTB's 12 perturbed "
-             "initial boxes, realtime = a camera at --fps that the tracker must keep up with "
-             "(see docs/evaluation.md), vot-supervised = VOT's reset-based protocol with "
-             "accuracy, robustness and EAO")
-    experiment.add_argument("--fps", type=float, default=30.0,
-                            help="camera frame rate of --experiment realtime (default 30)")
+        "--experiment", default="ope", choices=ExperimentNames(plugins), metavar="NAME",
+        help="protocol (default ope; `stt-bench list experiments -v` lists them with their "
+             "options): tre = OTB's 20 start frames, sre = OTB's 12 perturbed initial boxes, "
+             "realtime = a camera at realtime.fps that the tracker must keep up with (see "
+             "docs/evaluation.md), vot-supervised = VOT's reset-based protocol with "
+             "accuracy, robustness and EAO; set options with --set NAME.OPTION=VALUE")
+    experiment.add_argument("--fps", type=float, default=None,
+                            help="camera frame rate of --experiment realtime (default 30): "
+                                 "the same as --set realtime.fps=FPS")
+    return {"common": common, "data": data, "experiment": experiment}
 
+
+def _add_run(sub: Any, shared: dict[str, argparse.ArgumentParser]) -> None:
     fmt = argparse.RawDescriptionHelpFormatter
-    parser = argparse.ArgumentParser(
-        prog="stt-bench", formatter_class=fmt, epilog=EXAMPLES,
-        description="Benchmark real-time surgical-instrument trackers with OTB one-pass "
-                    "evaluation (success AUC, precision at the dataset's pixel threshold, FPS).")
-    parser.add_argument("--version", action="version", version=f"stt-bench {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-
-    run = sub.add_parser("run", parents=[common, data, experiment], formatter_class=fmt,
+    run = sub.add_parser("run", parents=[shared["common"], shared["data"],
+                                         shared["experiment"]], formatter_class=fmt,
                          help="run trackers over a dataset and print the comparison table",
                          description=textwrap.dedent("""\
         Run each tracker on each sequence in the common timed loop (frames are decoded in a
@@ -145,13 +176,18 @@ def build_parser(commands: list[Any] | None = None) -> argparse.ArgumentParser:
                      help="serial: one timed job per host at a time, so FPS is measured on a "
                           "machine that no other job of the run slows down (dask)")
     run.add_argument("--force", action="store_true", help="re-run complete sequences")
-    run.add_argument("--set", action="append", metavar="TRACKER.PARAM=VALUE",
-                     help="set a tracker parameter (repeatable), e.g. csrt.padding=3")
+    run.add_argument("--set", action="append", metavar="NAME.PARAM=VALUE",
+                     help="set a tracker parameter or an option of the experiment "
+                          "(repeatable), e.g. csrt.padding=3, realtime.fps=60")
     run.add_argument("--seed", type=int, default=0, help="base seed (default 0)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=cmd_run)
 
-    rep = sub.add_parser("report", parents=[common, data, experiment], formatter_class=fmt,
+
+def _add_report(sub: Any, shared: dict[str, argparse.ArgumentParser]) -> None:
+    rep = sub.add_parser("report", parents=[shared["common"], shared["data"],
+                                            shared["experiment"]],
+                         formatter_class=argparse.RawDescriptionHelpFormatter,
                          help="evaluate stored results: tables and plots",
                          description="Evaluate the results in --results against the dataset's "
                                      "ground truth (our layout, or got10k / pysot / pytracking "
@@ -165,6 +201,9 @@ def build_parser(commands: list[Any] | None = None) -> argparse.ArgumentParser:
                      help="ranking threshold in pixels (default: the dataset's; STT 50, OTB 20)")
     rep.add_argument("--preset", default="otb", choices=["otb", "got10k", "pysot", "pytracking"],
                      help="metric rules (default otb: the MATLAB toolkit's)")
+    rep.add_argument("--set", action="append", metavar="EXPERIMENT.OPTION=VALUE",
+                     help="an option of the experiment whose results to read (repeatable), "
+                          "e.g. realtime.fps=60")
     rep.add_argument("--no-plots", action="store_true", help="tables only")
     rep.add_argument("--per-sequence", action="store_true",
                      help="print the per-sequence table (a row per sequence, each tracker's "
@@ -186,12 +225,16 @@ def build_parser(commands: list[Any] | None = None) -> argparse.ArgumentParser:
                      help="also one mp4 per qualitative sequence with all trackers' boxes")
     rep.set_defaults(func=cmd_report)
 
-    lst = sub.add_parser("list", parents=[common], help="list registered trackers or datasets")
-    lst.add_argument("what", choices=["trackers", "datasets"])
+
+def _add_list_train_serve(sub: Any, shared: dict[str, argparse.ArgumentParser]) -> None:
+    fmt = argparse.RawDescriptionHelpFormatter
+    lst = sub.add_parser("list", parents=[shared["common"]],
+                         help="list registered trackers, datasets or experiments")
+    lst.add_argument("what", choices=["trackers", "datasets", "experiments"])
     lst.add_argument("-v", "--verbose", action="store_true", help="show parameters / details")
     lst.set_defaults(func=cmd_list)
 
-    train = sub.add_parser("train", parents=[common], formatter_class=fmt,
+    train = sub.add_parser("train", parents=[shared["common"]], formatter_class=fmt,
                            help="offline training of a tracker that supports it",
                            description="Offline (multi-domain) training, e.g. "
                                        "stt-bench train --tracker ours --dataset stt-synth-full "
@@ -209,48 +252,44 @@ def build_parser(commands: list[Any] | None = None) -> argparse.ArgumentParser:
     train.add_argument("--quiet", action="store_true")
     train.set_defaults(func=cmd_train)
 
-    srv = sub.add_parser("serve", parents=[common], formatter_class=fmt,
+    srv = sub.add_parser("serve", parents=[shared["common"]], formatter_class=fmt,
                          help="serve a tracker over the TraX protocol on stdin/stdout",
                          description="Serve one tracker to vot-toolkit or any TraX client, "
                                      "e.g. in trackers.ini: command = stt-bench serve "
                                      "--tracker dsst (see docs/plugins.md)")
     from stt_bench.trax.serve import add_serve_arguments  # light: trax is imported when serving
 
-    add_serve_arguments(srv, plugin=False)  # the same options as python -m stt_bench.trax.serve
+    add_serve_arguments(srv, plugin=False)  # the same options as python -m stt_bench.trax
     srv.set_defaults(func=cmd_serve)
 
-    from stt_bench.cli import track as live_cli  # argparse only at import: --help stays light
 
-    live_cli.add_track_parser(sub, common)
+def build_parser(commands: list[Any] | None = None,
+                 plugins: list[str] | None = None) -> argparse.ArgumentParser:
+    """The whole parser; ``commands``: plugin actions for ``stt-bench dataset`` (see
+    :func:`plugin_commands`); ``plugins``: the --plugin values, whose experiments
+    ``--experiment`` accepts."""
+    shared = _shared_parsers(list(plugins or []))
+    parser = argparse.ArgumentParser(
+        prog="stt-bench", formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=EXAMPLES,
+        description="Benchmark real-time surgical-instrument trackers with OTB one-pass "
+                    "evaluation (success AUC, precision at the dataset's pixel threshold, FPS).")
+    parser.add_argument("--version", action="version", version=f"stt-bench {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    _add_run(sub, shared)
+    _add_report(sub, shared)
+    _add_list_train_serve(sub, shared)
+
+    from stt_bench.cli import track  # argparse only at import: --help stays light
+
+    track.add_track_parser(sub, shared["common"])
 
     # --plugin here (before ACTION) loads plugins that add actions, e.g. `generate` (stt_synth)
-    ds = sub.add_parser("dataset", parents=[common], help="dataset tools")
+    ds = sub.add_parser("dataset", parents=[shared["common"]], help="dataset tools")
     ds_sub = ds.add_subparsers(dest="dataset_command", metavar="ACTION", required=True)
-    live_cli.add_dataset_import_parser(ds_sub)
+    track.add_dataset_import_parser(ds_sub)
     _add_plugin_commands(ds_sub, commands or [])
     return parser
-
-
-#: The errors that are the user's to fix: one line, exit status 2, no traceback.
-_USER_ERRORS = (
-    ("stt_bench.api", "UsageError"), ("stt_bench.contract.tracker", "ParameterError"),
-    ("stt_bench.contract.tracker", "TrackerUnavailable"), ("stt_bench.registry", "RegistryError"),
-    ("stt_bench.datasets.base", "DatasetError"), ("stt_bench.results.store", "ResultFileError"),
-    ("stt_bench.execution.runner", "RunError"), ("stt_bench.trax.serve", "TraxMissing"),
-    ("stt_bench.execution.executors.dask", "DaskExecutorError"),
-)
-
-
-def _user_errors() -> tuple[type[BaseException], ...]:
-    """The classes of :data:`_USER_ERRORS` whose modules are imported. Evaluated when an
-    exception is being matched: a class whose module was never imported cannot have been
-    raised, so ``report`` need not import the runner and Dask (~130 ms) just to name them."""
-    found: list[type[BaseException]] = [FileNotFoundError, NotADirectoryError]
-    for module, name in _USER_ERRORS:
-        loaded = sys.modules.get(module)
-        if loaded is not None:
-            found.append(getattr(loaded, name))
-    return tuple(found)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -259,18 +298,22 @@ def main(argv: list[str] | None = None) -> int:
     try:
         commands = plugin_commands(argv)
     except LookupError as exc:  # RegistryError: a --plugin typo, two plugins adding one action
-        print(f"stt-bench: error: {exc.args[0] if exc.args else exc}", file=sys.stderr)
+        print(f"stt-bench: error: {one_line(exc)}", file=sys.stderr)
         return 2
-    parser = build_parser(commands)
-    args = parser.parse_args(argv)
+    parser = build_parser(commands, _plugins_in(argv))
+    try:
+        args = parser.parse_args(argv)
+    except SttBenchError as exc:  # a --plugin typo met while checking --experiment
+        print(f"stt-bench: error: {one_line(exc)}", file=sys.stderr)
+        return 2
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
     try:
         return int(args.func(args) or 0)
-    except _user_errors() as exc:
-        message = exc.args[0] if isinstance(exc, KeyError | LookupError) and exc.args else exc
-        print(f"stt-bench: error: {message}", file=sys.stderr)
+    except (SttBenchError, FileNotFoundError, NotADirectoryError) as exc:
+        # the user's to fix: one line, exit status 2, no traceback
+        print(f"stt-bench: error: {one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("stt-bench: interrupted; complete sequences are kept, rerun to resume",

@@ -1,5 +1,6 @@
 """The commands behind ``stt-bench run / report / list / train / serve``: each turns its
-parsed arguments into one call of the Python API."""
+parsed arguments into calls of the Python API (:class:`stt_bench.Benchmark` for run and
+report)."""
 
 from __future__ import annotations
 
@@ -8,8 +9,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from stt_bench.api import UsageError  # a bad command line: reported in one line, exit 2
 from stt_bench.cli.options import parse_sets, split_names
+from stt_bench.errors import UsageError  # a bad command line: one line, exit 2
 
 
 def _registry(args: argparse.Namespace) -> Any:
@@ -18,56 +19,43 @@ def _registry(args: argparse.Namespace) -> Any:
     return Registry(args.plugin or [])
 
 
-def _load_dataset(args: argparse.Namespace) -> Any:
-    """The dataset of ``args`` restricted to --split / --sequences (api.select_dataset: a
-    dataset with a ``test`` split is cut to it unless --split all or --sequences)."""
-    from stt_bench.api import select_dataset
-    from stt_bench.registry import Registry
+def _benchmark(args: argparse.Namespace, experiment_options: dict[str, str]) -> Any:
+    """The :class:`stt_bench.Benchmark` of ``args``: --dataset / --root / --split /
+    --sequences (a dataset with a ``test`` split is cut to it unless --split all or
+    --sequences), --experiment with its --set options (and --fps, realtime's shortcut)."""
+    from stt_bench.benchmark import Benchmark
 
-    return select_dataset(args.dataset, root=args.root, split=getattr(args, "split", None),
-                          sequences=split_names(getattr(args, "sequences", None)) or None,
-                          registry=Registry(args.plugin or []))
-
-
-def _experiment(args: argparse.Namespace) -> Any:
-    from stt_bench.api import make_experiment
-
-    return make_experiment(args.experiment, fps=args.fps)
+    return Benchmark(args.dataset, root=args.root, split=getattr(args, "split", None),
+                     sequences=split_names(getattr(args, "sequences", None)) or None,
+                     experiment=args.experiment, options=experiment_options, fps=args.fps,
+                     results=args.results, plugins=args.plugin or [])
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    """stt_bench.run, then stt_bench.report of what it ran (the same functions a notebook
-    calls)."""
-    from stt_bench import api
-
+    """Benchmark.run, then Benchmark.report of what it ran (the same object a notebook
+    uses)."""
     trackers = split_names(args.trackers)
     if not trackers:
         raise UsageError("--trackers needs at least one name (see `stt-bench list trackers`)")
-    overrides = parse_sets(args.set, trackers)
-    registry = _registry(args)
-    for name in trackers:  # fail fast on unknown names and bad --set before loading data
-        from stt_bench.contract.tracker import build_params
-
-        build_params(registry.tracker_spec(name), overrides.get(name))
-    dataset = _load_dataset(args)
-    exp = _experiment(args)
-    summary = api.run(
-        trackers, dataset, experiment=exp, results=args.results, params=overrides,
-        seed=args.seed, jobs=args.jobs, threads=args.threads, executor=args.executor,
-        scheduler=args.scheduler, timing=args.timing, force=args.force,
-        progress=not args.quiet, plugins=args.plugin or [],
-        command=["stt-bench", *sys.argv[1:]],
+    overrides = parse_sets(args.set, trackers, experiment=args.experiment)
+    bench = _benchmark(args, overrides.pop(args.experiment, {}))
+    summary = bench.run(
+        trackers, params=overrides, seed=args.seed, jobs=args.jobs, threads=args.threads,
+        executor=args.executor, scheduler=args.scheduler, timing=args.timing,
+        force=args.force, progress=not args.quiet, command=["stt-bench", *sys.argv[1:]],
         timeout_frame=args.timeout_frame or None, timeout_seq=args.timeout_seq or None,
         memory_limit="auto" if args.memory_limit is None else args.memory_limit or None)
     ran = [name for name in trackers if name not in summary.unavailable]
     if not ran:
         raise UsageError("no tracker could run: " + "; ".join(
             f"{name}: {reason}" for name, reason in summary.unavailable.items()))
+    dataset = bench.dataset
     print(f"\nRun summary ({dataset.name}, results in {Path(args.results) / dataset.name}):")
     print(summary.table())
     print()
-    status = api.report(args.results, dataset, experiment=exp, trackers=ran, plots=False,
-                        plugins=args.plugin or [])
+    rep = bench.report(trackers=ran, plots=False)
+    sys.stdout.write(rep.text)
+    status = rep.status
     if summary.unavailable:
         for name, reason in summary.unavailable.items():
             print(f"stt-bench: {name} was not run (unavailable): {reason}", file=sys.stderr)
@@ -80,8 +68,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from stt_bench import api
-
+    """Benchmark.report: the table on stdout, the pages with --out."""
     if args.qualitative and not args.out:
         raise UsageError("--qualitative draws into --out DIR (give one)")
     if args.per_sequence and args.format == "csv":
@@ -92,14 +79,16 @@ def cmd_report(args: argparse.Namespace) -> int:
     except ValueError:
         raise UsageError(f"--qualitative-frames {args.qualitative_frames!r}: expected frame "
                          "numbers, e.g. 10,50,90") from None
-    return api.report(args.results, _load_dataset(args), experiment=_experiment(args),
-                      trackers=split_names(args.trackers) or None, fmt=args.format,
-                      out=args.out, precision_threshold=args.precision_threshold,
-                      preset=args.preset, plots=not args.no_plots, plugins=args.plugin or [],
-                      qualitative_sequences=split_names(args.qualitative_sequences) or None,
-                      qualitative_frames=frames or None,
-                      qualitative_video=args.qualitative_video,
-                      per_sequence=args.per_sequence, cache=not args.no_cache)
+    options = parse_sets(args.set, [], experiment=args.experiment).get(args.experiment, {})
+    rep = _benchmark(args, options).report(
+        args.out, trackers=split_names(args.trackers) or None, fmt=args.format,
+        precision_threshold=args.precision_threshold, preset=args.preset,
+        plots=not args.no_plots,
+        qualitative_sequences=split_names(args.qualitative_sequences) or None,
+        qualitative_frames=frames or None, qualitative_video=args.qualitative_video,
+        per_sequence=args.per_sequence, cache=not args.no_cache)
+    sys.stdout.write(rep.text)
+    return rep.status
 
 
 def cmd_list(args: argparse.Namespace) -> int:
@@ -116,6 +105,15 @@ def cmd_list(args: argparse.Namespace) -> int:
                     print(f"{'':<16}{spec.name}.{pname} ({ptype}) = {default!r}")
         if not registry.trackers():
             print("(no trackers registered)")
+        return 0
+    if args.what == "experiments":
+        from stt_bench.contract.params import describe_params
+
+        for name, spec in registry.experiments().items():
+            print(f"{name:<16} {spec.source:<12} {spec.description}")
+            if args.verbose:
+                for pname, ptype, default in describe_params(spec.options):
+                    print(f"{'':<18}{name}.{pname} ({ptype}) = {default!r}")
         return 0
     from stt_bench.datasets.listing import describe_datasets
 

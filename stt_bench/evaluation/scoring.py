@@ -1,12 +1,18 @@
 """Scoring stored results: find them, check them and evaluate them, per experiment.
 
 The evaluation step of the pipeline (results on disk -> scores); the reports only format
-what these functions return."""
+what these functions return. Which scoring an experiment gets is decided by the analyses
+below, each saying whether it is :meth:`Analysis.compatible` with an experiment from what the
+experiment declares (its ``kind`` and result layout), as vot-toolkit's analyses do: a
+third-party experiment is scored without a line changing here."""
 
 from __future__ import annotations
 
 import warnings
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, ClassVar
 
 from stt_bench.datasets.base import Dataset
 from stt_bench.evaluation import (
@@ -23,12 +29,12 @@ from stt_bench.evaluation import (
 )
 from stt_bench.experiments.base import Experiment
 from stt_bench.experiments.catalog import make_experiment
-from stt_bench.experiments.otb import OPE
-from stt_bench.experiments.realtime import Realtime
 from stt_bench.results.discovery import LazyBoxes, TrackerResults, find_results, load_or_leave_out
 from stt_bench.results.store import ResultFileError, ResultStore
 
-__all__ = ["evaluate_experiment", "evaluate_results", "experiments_found"]
+__all__ = ["ANALYSES", "Analysis", "ExperimentScores", "OnePassAnalysis", "RunsAnalysis",
+           "VotAnalysis", "analysis_for", "evaluate_experiment", "evaluate_results",
+           "experiments_found", "score"]
 
 
 def _check_lengths(dataset: Dataset, tr: TrackerResults, preset: str = "otb") -> list[str]:
@@ -126,8 +132,9 @@ def evaluate_experiment(dataset: Dataset, results_dir: Path, experiment: Experim
     """Evaluate the stored runs of a TRE / SRE / real-time experiment; (result, notes).
 
     TRE and SRE pool each sequence's runs as the OTB toolkit does; a real-time run is scored
-    like OPE on the boxes reported at each frame, with two more columns: the frames the
-    tracker saw and the share of those it finished after their deadline.
+    like OPE on the boxes reported at each frame, with the experiment's extra columns (for
+    real-time: the frames the tracker saw and the share of those it finished after their
+    deadline).
     """
     from stt_bench.results.runs import collect_runs
 
@@ -141,16 +148,16 @@ def evaluate_experiment(dataset: Dataset, results_dir: Path, experiment: Experim
             dataset, {t: r.runs for t, r in found.items()}, preset=preset,
             precision_threshold=precision_threshold, fps={t: r.fps for t, r in found.items()},
             failed={t: list(r.failed) for t, r in found.items()}, experiment=experiment.title)
-    if isinstance(experiment, Realtime):
+    if experiment.extra_columns:  # e.g. real-time: frames seen, late
         def mean(values: dict[str, float]) -> float:
             return 100.0 * sum(values.values()) / len(values) if values else float("nan")
 
         result.extra_columns = {
-            "Frames seen (%)": {t: mean(r.seen) for t, r in found.items()},
-            "Late (%)": {t: mean(r.late) for t, r in found.items()},
-        }
-        result.sequence_extras = {t: {"seen": dict(r.seen), "late": dict(r.late)}
-                                  for t, r in found.items()}
+            title: {t: mean(r.extras.get(key, {})) for t, r in found.items()}
+            for key, title in experiment.extra_columns.items()}
+        result.sequence_extras = {
+            t: {key: dict(r.extras.get(key, {})) for key in experiment.extra_columns}
+            for t, r in found.items()}
     result.warnings = notes + result.warnings
     return result, notes
 
@@ -159,6 +166,8 @@ def experiments_found(dataset: Dataset, results_dir: Path) -> list[Experiment]:
     """The experiments with results for ``dataset`` under ``results_dir`` (OPE first), each
     rebuilt with the settings its manifest recorded (real-time fps, VOT repetitions ...)."""
     import json
+
+    from stt_bench.errors import RegistryError
 
     store = ResultStore(Path(results_dir))
     found: dict[str, Experiment] = {}
@@ -172,8 +181,141 @@ def experiments_found(dataset: Dataset, results_dir: Path) -> list[Experiment]:
             try:
                 doc = json.loads(manifest.read_text(encoding="utf-8"))
                 exp = make_experiment(doc["experiment"], **doc.get("experiment_options", {}))
-            except (ValueError, KeyError, TypeError):
-                continue  # not an experiment's folder (or an unreadable manifest)
+            except (ValueError, KeyError, TypeError, RegistryError):
+                continue  # not an experiment's folder (an unreadable manifest, a plugin gone)
             if exp.folder == manifest.parent.name:
                 found[exp.folder] = exp
-    return ([OPE()] if ope else []) + [found[k] for k in sorted(found)]
+    return ([make_experiment("ope")] if ope else []) + [found[k] for k in sorted(found)]
+
+
+# --- analyses: which scoring an experiment gets ------------------------------------------
+
+
+@dataclass
+class ExperimentScores:
+    """One experiment's stored runs, scored: ``result`` is an :class:`EvaluationResult`
+    (box experiments) or a :class:`~stt_bench.evaluation.vot_scoring.VotEvaluation`;
+    ``found`` the one-pass result files found (for the qualitative figure), else None."""
+
+    experiment: Experiment
+    analysis: Analysis
+    result: Any
+    found: dict[str, TrackerResults] | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def empty(self) -> bool:
+        return not self.result.trackers
+
+    @property
+    def failed(self) -> bool:
+        return any(t.failed for t in self.result.trackers.values())
+
+
+class Analysis(ABC):
+    """Scores the stored runs of the experiments it is compatible with."""
+
+    name: ClassVar[str] = ""
+
+    @classmethod
+    @abstractmethod
+    def compatible(cls, experiment: Experiment) -> bool:
+        """Whether this analysis can score ``experiment``'s stored runs."""
+
+    @abstractmethod
+    def score(self, dataset: Dataset, results_dir: Path, experiment: Experiment, *,
+              trackers: list[str] | None, precision_threshold: float | None, preset: str,
+              cache: bool) -> ExperimentScores:
+        """Every tracker's stored runs of ``experiment``, scored."""
+
+    def looked_for(self, dataset: Dataset, experiment: Experiment) -> str:
+        """Where the results were looked for, for the "nothing found" line."""
+        return (f"<results>/{dataset.name}/<tracker>/{experiment.folder}/<seq>/"
+                "<seq>_001.txt")
+
+
+class OnePassAnalysis(Analysis):
+    """One box per frame from frame 1, stored at the tracker's folder: OPE in our layout or
+    any other toolkit's (got10k, pysot, pytracking, OTB .mat); scores cached by their files."""
+
+    name = "one-pass"
+
+    @classmethod
+    def compatible(cls, experiment: Experiment) -> bool:
+        return experiment.kind == "boxes" and not experiment.folder
+
+    def score(self, dataset: Dataset, results_dir: Path, experiment: Experiment, *,
+              trackers: list[str] | None, precision_threshold: float | None, preset: str,
+              cache: bool) -> ExperimentScores:
+        result, found, notes = evaluate_results(
+            dataset, results_dir, trackers=trackers, precision_threshold=precision_threshold,
+            preset=preset, cache=cache)
+        return ExperimentScores(experiment, self, result, found, notes)
+
+    def looked_for(self, dataset: Dataset, experiment: Experiment) -> str:
+        return ("<results>/<dataset>/<tracker>/<seq>.txt and the got10k, pysot, pytracking "
+                "and OTB .mat layouts")
+
+
+class RunsAnalysis(Analysis):
+    """Runs of boxes in an experiment's own folder (TRE, SRE, real-time), pooled per
+    sequence as the OTB toolkit pools them, plus the experiment's extra columns."""
+
+    name = "runs"
+
+    @classmethod
+    def compatible(cls, experiment: Experiment) -> bool:
+        return experiment.kind == "boxes"
+
+    def score(self, dataset: Dataset, results_dir: Path, experiment: Experiment, *,
+              trackers: list[str] | None, precision_threshold: float | None, preset: str,
+              cache: bool) -> ExperimentScores:
+        result, notes = evaluate_experiment(dataset, results_dir, experiment,
+                                            trackers=trackers,
+                                            precision_threshold=precision_threshold,
+                                            preset=preset)
+        return ExperimentScores(experiment, self, result, None, notes)
+
+
+class VotAnalysis(Analysis):
+    """VOT trajectories (1 / 2 / 0 codes and regions): accuracy, robustness and EAO as
+    vot-toolkit computes them; the experiment provides burnin and the EAO interval."""
+
+    name = "vot"
+
+    @classmethod
+    def compatible(cls, experiment: Experiment) -> bool:
+        return experiment.kind == "vot"
+
+    def score(self, dataset: Dataset, results_dir: Path, experiment: Experiment, *,
+              trackers: list[str] | None, precision_threshold: float | None, preset: str,
+              cache: bool) -> ExperimentScores:
+        from stt_bench.evaluation.vot_scoring import evaluate_vot
+
+        vot = evaluate_vot(dataset, Path(results_dir), experiment,  # type: ignore[arg-type]
+                           trackers)
+        return ExperimentScores(experiment, self, vot)
+
+
+#: In order of preference: the first compatible analysis scores an experiment.
+ANALYSES: tuple[type[Analysis], ...] = (OnePassAnalysis, VotAnalysis, RunsAnalysis)
+
+
+def analysis_for(experiment: Experiment) -> Analysis:
+    """The analysis that scores ``experiment`` (the first compatible one)."""
+    for cls in ANALYSES:
+        if cls.compatible(experiment):
+            return cls()
+    from stt_bench.errors import UsageError
+
+    raise UsageError(f"no analysis can score experiment {experiment.name!r} (its kind "
+                     f"{experiment.kind!r}); known kinds: boxes, vot")
+
+
+def score(dataset: Dataset, results_dir: Path, experiment: Experiment, *,
+          trackers: list[str] | None = None, precision_threshold: float | None = None,
+          preset: str = "otb", cache: bool = True) -> ExperimentScores:
+    """``experiment``'s stored runs under ``results_dir``, scored by its analysis."""
+    return analysis_for(experiment).score(
+        dataset, Path(results_dir), experiment, trackers=trackers,
+        precision_threshold=precision_threshold, preset=preset, cache=cache)

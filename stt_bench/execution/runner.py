@@ -1,10 +1,11 @@
 """The runner: experiments x trackers x sequences x runs -> jobs, on an executor.
 
 Each job is one run of an experiment (OPE: one per sequence; TRE: 20; SRE: 12): a fresh
-tracker, the timed loop of :mod:`stt_bench.execution.loop`, the run's files written atomically (the
-result file last, so a run is complete exactly when its result file exists). A tracker that
-raises is recorded in the run's ``.error.txt`` and the run goes on. ``jobs > 1`` runs jobs in
-worker processes with cores / jobs threads each.
+tracker, the timed loop of :mod:`stt_bench.execution.loop`, the run's files written
+atomically (the result file last, so a run is complete exactly when its result file exists).
+A tracker that raises is recorded in the run's ``.error.txt`` and the run goes on.
+``jobs > 1`` runs jobs in worker processes with cores / jobs threads each. What to run comes
+as one :class:`~stt_bench.execution.settings.RunSettings`, recorded in every manifest.
 """
 
 from __future__ import annotations
@@ -27,6 +28,13 @@ from stt_bench.execution.executors.base import Executor
 from stt_bench.execution.executors.local import LocalExecutor, ProcessExecutor
 from stt_bench.execution.jobs import JobOutcome, JobSpec
 from stt_bench.execution.manifest import environment, now_iso, record_run
+from stt_bench.execution.settings import (
+    DatasetSelection,
+    ExecutorSettings,
+    ExperimentChoice,
+    JobLimits,
+    RunSettings,
+)
 from stt_bench.execution.threads import configure_threads, restore_threads
 from stt_bench.experiments.base import Experiment
 from stt_bench.experiments.otb import OPE
@@ -34,8 +42,7 @@ from stt_bench.registry import Registry
 from stt_bench.results.store import ResultFileError, ResultStore, RunLock
 from stt_bench.results.timing import fps_summary
 
-__all__ = ["RunError", "RunSummary", "run_benchmark"]
-
+__all__ = ["RunError", "RunSummary", "execute", "run_benchmark"]
 
 
 @dataclass
@@ -115,20 +122,13 @@ def _json_type(value: Any) -> str:
 def _stored_speed(store: ResultStore, dataset: str, tracker: str, sequence: str,
                   exp: Experiment, index: int) -> dict[str, float]:
     """fps_summary of a complete run's stored times ({} when there are none)."""
-    from stt_bench.results.parser import read_times
-
-    for suffix in ("_time", "_time.value"):
-        path = store.run_path(dataset, tracker, sequence, exp.folder, index, suffix)
-        if path.is_file():
-            try:
-                if suffix == "_time.value":
-                    from stt_bench.results.vot_files import read_vot_times
-
-                    return fps_summary(read_vot_times(path))
-                return fps_summary(read_times(path))
-            except ValueError:
-                return {}
-    return {}
+    path = store.run_path(dataset, tracker, sequence, exp.folder, index, exp.times_file)
+    if not path.is_file():
+        return {}
+    try:
+        return fps_summary(exp.read_times(path))
+    except ValueError:
+        return {}
 
 
 def run_benchmark(
@@ -151,173 +151,220 @@ def run_benchmark(
     timeout_seq: float | None = None,
     memory_limit: float | str | None = None,
 ) -> RunSummary:
-    """Run every (tracker, sequence, run) job of ``experiment`` (default OPE) on ``dataset``
-    and store the results.
+    """:func:`execute` with its settings given as keywords (the runner's older signature,
+    which scripts and tests call).
 
-    Complete runs are skipped unless ``force``; failures are recorded and the run goes on.
-    ``executor`` decides where jobs run (default: this process for ``jobs`` 1, else
-    ``jobs`` local worker processes; with ``timeout_frame`` / ``timeout_seq``, ``jobs``
-    watched child processes, one of which is killed and replaced when its tracker hangs, see
-    :mod:`stt_bench.execution.executors.watchdog`; the same for ``memory_limit``, MiB of memory per job process,
-    ``"auto"``: :func:`stt_bench.execution.executors.watchdog.default_memory_limit`). Returns what happened; the
-    caller decides the exit status.
+    Its keyword defaults are the runner's own: no watchdog unless a timeout or a memory
+    limit is given (the CLI and :class:`stt_bench.Benchmark` default to a 300 s frame
+    timeout and the "auto" memory limit).
     """
     exp = experiment if experiment is not None else OPE()
-    overrides = overrides or {}
-    store = ResultStore(Path(results))
+    settings = RunSettings(
+        trackers=tuple(trackers),
+        dataset=DatasetSelection(dataset.name, str(dataset.root) if dataset.root else None),
+        experiment=ExperimentChoice(exp.name, exp.options()),
+        executor=ExecutorSettings(getattr(executor, "name", "local"), jobs, threads),
+        limits=JobLimits(timeout_frame, timeout_seq, memory_limit),
+        params={k: dict(v) for k, v in (overrides or {}).items()}, results=Path(results),
+        seed=seed, force=force, progress=progress, plugins=tuple(plugins),
+        command=tuple(command) if command is not None else None)
+    return execute(settings, registry, dataset, exp, executor)
+
+
+def execute(settings: RunSettings, registry: Registry, dataset: Dataset, experiment: Experiment,
+            executor: Executor | None = None) -> RunSummary:
+    """Run every (tracker, sequence, run) job of ``experiment`` on ``dataset`` as
+    ``settings`` say (``dataset`` and ``experiment`` are what its selection and choice
+    resolved to) and store the results.
+
+    Complete runs are skipped unless ``settings.force``; failures are recorded and the run
+    goes on. ``executor`` decides where jobs run (default: this process for one job, else
+    ``jobs`` local worker processes; with a timeout or a memory limit, ``jobs`` watched child
+    processes, one of which is killed and replaced when its tracker hangs or bloats, see
+    :mod:`stt_bench.execution.executors.watchdog`). Returns what happened; the caller decides
+    the exit status.
+    """
     missing_images = [s.name for s in dataset if not s.has_images]
     if missing_images:
         where = f" under {dataset.root}" if dataset.root else ""
         raise RunError(f"dataset {dataset.name!r}{where} has ground truth but no images for "
                        f"{', '.join(missing_images[:5])}{' ...' if len(missing_images) > 5 else ''}"
                        "; `run` needs the frames (`report` can evaluate existing results)")
-    jobs = max(1, int(jobs))
-    cores = os.cpu_count() or 1
-    threads = threads or max(1, cores // jobs)
-    specs = {name: registry.tracker_spec(name) for name in trackers}
-    built = {name: build_params(specs[name], overrides.get(name)) for name in trackers}
-    # A tracker that cannot run here (missing model files ...) is reported, never started:
-    # the others still run.
-    unavailable = {name: reason for name in trackers
-                   if (reason := specs[name].unavailable(built[name]))}
-    for name, reason in unavailable.items():
-        warnings.warn(f"stt-bench: {name} is unavailable and was not run: {reason}",
-                      RuntimeWarning, stacklevel=2)
-    trackers = [name for name in trackers if name not in unavailable]
-    params = {name: params_to_dict(built[name]) for name in trackers}
-    for name in trackers:
-        _check_params(store, dataset.name, name, params[name], force, exp.folder)
-    if memory_limit == "auto":
+    run = _Run(settings, registry, dataset, experiment, executor)
+    # One run at a time per results folder: a second one is refused with one line.
+    with RunLock(run.store.root / dataset.name):
+        return run.go()
+
+
+def _memory_limit(value: float | str | None) -> float | None:
+    """MiB, or None for no limit; "auto" is the watchdog's share of this machine's memory."""
+    if value == "auto":
         from stt_bench.execution.executors.watchdog import default_memory_limit
 
-        memory_limit = default_memory_limit()
-    elif isinstance(memory_limit, str) or (memory_limit is not None and memory_limit < 0):
+        return default_memory_limit() or None
+    if isinstance(value, str) or (value is not None and value < 0):
         raise RunError(f"--memory-limit must be MiB (0 or None: none) or 'auto', not "
-                       f"{memory_limit!r}")
-
-    # One run at a time per results folder: a second one is refused with one line.
-    with RunLock(store.root / dataset.name):
-        return _run_locked(registry, store, dataset, trackers, specs, params, overrides,
-                           plugins, jobs, threads, force, seed, progress, command, exp,
-                           executor, timeout_frame, timeout_seq, memory_limit or None,
-                           unavailable)
+                       f"{value!r}")
+    return value or None
 
 
-def _run_locked(registry: Registry, store: ResultStore, dataset: Dataset, trackers: list[str],
-                specs: dict[str, Any], params: dict[str, Any],
-                overrides: dict[str, dict[str, Any]], plugins: Iterable[str], jobs: int,
-                threads: int, force: bool, seed: int, progress: bool,
-                command: list[str] | None, exp: Experiment, executor: Executor | None,
-                timeout_frame: float | None, timeout_seq: float | None,
-                memory_limit: float | None, unavailable: dict[str, str]) -> RunSummary:
-    """run_benchmark's body, under the results folder's lock."""
-    summary = RunSummary(dataset.name, store.root, unavailable=unavailable)
-    plans = {seq.name: exp.plan(seq) for seq in dataset}
-    todo: list[JobSpec] = []
-    for name in trackers:
-        for seq in dataset:
-            for plan in plans[seq.name]:
-                if force:
-                    store.clear_run(dataset.name, name, seq.name, exp.folder, plan.index)
-                elif store.run_complete(dataset.name, name, seq.name, exp.folder, plan.index):
-                    summary.skipped.append((name, seq.name))
-                    summary.skipped_speed.setdefault(name, []).append(
-                        _stored_speed(store, dataset.name, name, seq.name, exp, plan.index))
-                    continue
-                todo.append(JobSpec(dataset.name, name, seq, dict(overrides.get(name, {})),
-                                    seed, store.root, exp, plan))
+class _Run:
+    """One call of :func:`execute`: its jobs, its executor, its manifests."""
 
-    if executor is None and (timeout_frame or timeout_seq or memory_limit):
-        from stt_bench.execution.executors.watchdog import WatchedExecutor
+    def __init__(self, settings: RunSettings, registry: Registry, dataset: Dataset,
+                 experiment: Experiment, executor: Executor | None) -> None:
+        self.settings, self.registry, self.dataset, self.exp = (settings, registry, dataset,
+                                                                experiment)
+        self.store = ResultStore(Path(settings.results))
+        self.jobs = max(1, int(settings.executor.jobs))
+        self.threads = settings.executor.threads or max(1, (os.cpu_count() or 1) // self.jobs)
+        names = list(settings.trackers)
+        self.specs = {name: registry.tracker_spec(name) for name in names}
+        built = {name: build_params(self.specs[name], settings.params.get(name))
+                 for name in names}
+        # A tracker that cannot run here (missing model files ...) is reported, never
+        # started: the others still run.
+        self.unavailable = {name: reason for name in names
+                            if (reason := self.specs[name].unavailable(built[name]))}
+        for name, reason in self.unavailable.items():
+            warnings.warn(f"stt-bench: {name} is unavailable and was not run: {reason}",
+                          RuntimeWarning, stacklevel=4)
+        self.trackers = [name for name in names if name not in self.unavailable]
+        self.params = {name: params_to_dict(built[name]) for name in self.trackers}
+        for name in self.trackers:
+            _check_params(self.store, dataset.name, name, self.params[name], settings.force,
+                          experiment.folder)
+        self.memory_limit = _memory_limit(settings.limits.memory_limit)
+        self.executor = executor
+        self.summary = RunSummary(dataset.name, self.store.root, unavailable=self.unavailable)
+        self.run_id = uuid.uuid4().hex[:12]
+        self.started = now_iso()
 
-        executor = WatchedExecutor(list(plugins), threads, timeout_frame, timeout_seq,
-                                   workers=jobs, memory_limit=memory_limit)
-    if executor is None:
-        executor = (LocalExecutor(registry) if jobs == 1
-                    else ProcessExecutor(jobs, threads, list(plugins)))
-    run_id = uuid.uuid4().hex[:12]
-    started = now_iso()
-    # A notebook's own thread settings are put back when the run ends (finally, below).
-    previous_threads = configure_threads(threads) if jobs == 1 else None
-    env = environment()
+    def label(self, o: JobOutcome) -> str:
+        """OPE names sequences; other experiments name their runs."""
+        return o.sequence if not self.exp.folder else f"{o.sequence}_{o.run:03d}"
 
-    def label(o: JobOutcome) -> str:  # OPE names sequences; others name their runs
-        return o.sequence if not exp.folder else f"{o.sequence}_{o.run:03d}"
+    def todo(self) -> list[JobSpec]:
+        """The jobs to run: every run not complete yet (all of them with ``force``)."""
+        store, exp, ds, summary = self.store, self.exp, self.dataset, self.summary
+        plans = {seq.name: exp.plan(seq) for seq in ds}
+        todo: list[JobSpec] = []
+        for name in self.trackers:
+            for seq in ds:
+                for plan in plans[seq.name]:
+                    if self.settings.force:
+                        store.clear_run(ds.name, name, seq.name, exp.folder, plan.index,
+                                        (*exp.result_files, ".error"))
+                    elif store.run_complete(ds.name, name, seq.name, exp.folder, plan.index):
+                        summary.skipped.append((name, seq.name))
+                        summary.skipped_speed.setdefault(name, []).append(
+                            _stored_speed(store, ds.name, name, seq.name, exp, plan.index))
+                        continue
+                    todo.append(JobSpec(ds.name, name, seq,
+                                        dict(self.settings.params.get(name, {})),
+                                        self.settings.seed, store.root, exp, plan))
+        return todo
 
-    def manifest(name: str, end: str | None) -> None:
+    def make_executor(self) -> Executor:
+        """The executor given, else the watchdog when a limit is set, else plain local."""
+        if self.executor is not None:
+            return self.executor
+        limits, plugins = self.settings.limits, list(self.settings.plugins)
+        if limits.timeout_frame or limits.timeout_seq or self.memory_limit:
+            from stt_bench.execution.executors.watchdog import WatchedExecutor
+
+            return WatchedExecutor(plugins, self.threads, limits.timeout_frame,
+                                   limits.timeout_seq, workers=self.jobs,
+                                   memory_limit=self.memory_limit)
+        return (LocalExecutor(self.registry) if self.jobs == 1
+                else ProcessExecutor(self.jobs, self.threads, plugins))
+
+    def manifest(self, name: str, end: str | None, executor: Executor,
+                 env: dict[str, Any]) -> None:
+        """Write ``name``'s run.json: what was asked (the settings), where, and what
+        happened so far (``end`` None: still running)."""
+        s, ds, exp, summary = self.settings, self.dataset, self.exp, self.summary
         mine = [o for o in summary.outcomes if o.tracker == name]
-        record_run(store.manifest_path(dataset.name, name, exp.folder), {
-            "run_id": run_id,
+        record_run(self.store.manifest_path(ds.name, name, exp.folder), {
+            "run_id": self.run_id,
             "experiment": exp.name,
             "experiment_options": exp.options(),
             "tracker": name,
-            "tracker_source": specs[name].source,
-            "tracker_version": specs[name].version,
-            "params": params[name],
-            "dataset": dataset.name,
-            "dataset_root": str(dataset.root) if dataset.root else None,
-            "sequences": [s.name for s in dataset],
-            "seed": seed,
-            "jobs": jobs,
-            "threads_per_job": threads,
-            "command": command if command is not None else sys.argv,
-            "started": started,
+            "tracker_source": self.specs[name].source,
+            "tracker_version": self.specs[name].version,
+            "params": self.params[name],
+            "dataset": ds.name,
+            "dataset_root": str(ds.root) if ds.root else None,
+            "sequences": [q.name for q in ds],
+            "seed": s.seed,
+            "jobs": self.jobs,
+            "threads_per_job": self.threads,
+            "command": list(s.command) if s.command is not None else sys.argv,
+            "started": self.started,
             "ended": end,
             "status": _status(end, mine, summary.interrupted),
-            "completed": [label(o) for o in mine if o.status == "done"],
-            "failed": {label(o): o.error for o in mine if o.status == "failed"},
-            "skipped": [s for t, s in summary.skipped if t == name],
+            "completed": [self.label(o) for o in mine if o.status == "done"],
+            "failed": {self.label(o): o.error for o in mine if o.status == "failed"},
+            "skipped": [q for t, q in summary.skipped if t == name],
             "invalid_boxes": sum(o.invalid_boxes for o in mine),
             "executor": {"name": executor.name, "workers": executor.workers,
                          "concurrent_per_host": executor.concurrent_per_host},
             "timeouts": {"frame_s": getattr(executor, "timeout_frame", None),
                          "sequence_s": getattr(executor, "timeout_seq", None)},
             "memory_limit_mib": getattr(executor, "memory_limit", None),
-            "workers": {label(o): o.worker for o in mine},
+            "workers": {self.label(o): o.worker for o in mine},
+            "settings": s.to_dict(),
             "environment": env,
         })
 
-    for name in trackers:
-        manifest(name, None)
-
-    total_frames = sum(j.frames for j in todo)
-    bar = _progress_bar(total_frames, progress and bool(todo))
-
-    def finish(outcome: JobOutcome) -> None:
+    def finish(self, outcome: JobOutcome, todo: list[JobSpec], bar: Any) -> None:
+        """Record one finished job and say so (the bar, or one plain line without a tty)."""
+        summary = self.summary
         summary.outcomes.append(outcome)
         if outcome.status == "failed":
-            path = store.run_path(dataset.name, outcome.tracker, outcome.sequence, exp.folder,
-                                  outcome.run, ".error")
-            warnings.warn(f"stt-bench: {outcome.tracker} failed on {label(outcome)}: "
-                          f"{outcome.error} (traceback in {path})", RuntimeWarning, stacklevel=2)
+            path = self.store.run_path(self.dataset.name, outcome.tracker, outcome.sequence,
+                                       self.exp.folder, outcome.run, ".error")
+            warnings.warn(f"stt-bench: {outcome.tracker} failed on {self.label(outcome)}: "
+                          f"{outcome.error} (traceback in {path})", RuntimeWarning,
+                          stacklevel=4)
         if bar is not None:
             bar.set_postfix_str(f"{len(summary.outcomes)}/{len(todo)} jobs", refresh=False)
-        elif progress and todo:  # no terminal (a log, CI): one plain line per finished run
-            what = f"{outcome.tracker} {label(outcome)}"
+        elif self.settings.progress and todo:
+            what = f"{outcome.tracker} {self.label(outcome)}"
             how = (f"{outcome.fps:.1f} FPS" if outcome.status == "done"
                    else f"failed: {outcome.error}")
             print(f"[{len(summary.outcomes)}/{len(todo)}] {what}: {how}", file=sys.stderr,
                   flush=True)
 
-    try:
-        for _job, outcome in executor.run(todo, bar):
-            finish(outcome)
-    except KeyboardInterrupt:
-        summary.interrupted = True  # recorded in run.json, then passed on
-        raise
-    finally:
-        if bar is not None:
-            bar.close()
-        propagating = sys.exc_info()[1] is not None
-        for name in trackers:
-            try:
-                manifest(name, now_iso())
-            except ResultFileError:
-                if not propagating:  # a full disk: the first file that failed is the news
-                    raise
-        if previous_threads is not None:
-            restore_threads(previous_threads)
-    return summary
+    def go(self) -> RunSummary:
+        """Run the jobs, keeping every tracker's manifest current; put back a notebook's
+        own thread settings at the end."""
+        todo = self.todo()
+        executor = self.make_executor()
+        previous_threads = configure_threads(self.threads) if self.jobs == 1 else None
+        env = environment()
+        for name in self.trackers:
+            self.manifest(name, None, executor, env)
+        bar = _progress_bar(sum(j.frames for j in todo), self.settings.progress and bool(todo))
+        try:
+            for _job, outcome in executor.run(todo, bar):
+                self.finish(outcome, todo, bar)
+        except KeyboardInterrupt:
+            self.summary.interrupted = True  # recorded in run.json, then passed on
+            raise
+        finally:
+            if bar is not None:
+                bar.close()
+            propagating = sys.exc_info()[1] is not None
+            for name in self.trackers:
+                try:
+                    self.manifest(name, now_iso(), executor, env)
+                except ResultFileError:
+                    if not propagating:  # a full disk: the first file that failed is news
+                        raise
+            if previous_threads is not None:
+                restore_threads(previous_threads)
+        return self.summary
 
 
 def _status(end: str | None, mine: list[JobOutcome], interrupted: bool) -> str:

@@ -1,9 +1,12 @@
 """Experiments: how a sequence becomes runs, and how one run drives a tracker.
 
 An experiment turns a sequence into :class:`RunPlan` s (start frame, initial box, index) and
-runs a fresh tracker through each plan with the timed loop of :mod:`stt_bench.execution.loop`, returning
-the text of the files to store. The runner expands experiments x trackers x sequences x runs
-into jobs; the result store decides where the files go; evaluation reads them back.
+runs a fresh tracker through each plan with the timed loop of :mod:`stt_bench.execution.loop`,
+returning the text of the files to store. The runner expands experiments x trackers x
+sequences x runs into jobs; the result store decides where the files go; evaluation reads
+them back, with the analysis that declares itself compatible with the experiment (see
+:mod:`stt_bench.evaluation.scoring`). Experiments are registered through the
+``stt_bench_experiments`` hook, the built-in ones in :mod:`stt_bench.experiments.builtin`.
 
 - ``ope``: one run from frame 1 with the ground truth (results layout as always).
 - ``tre``: OTB's temporal robustness: 20 runs from start frames spread over the sequence.
@@ -22,6 +25,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
@@ -29,6 +33,7 @@ import numpy as np
 from stt_bench.contract.tracker import Tracker
 from stt_bench.datasets.base import Sequence
 from stt_bench.execution.loop import track_sequence
+from stt_bench.results.parser import read_times
 from stt_bench.results.store import format_boxes, format_times
 
 __all__ = ["Experiment", "RunPlan", "RunRecord"]
@@ -67,6 +72,13 @@ class Experiment(ABC):
     #: "boxes": the main file holds one box per frame from the run's start (OTB-style
     #: evaluation); "vot": VOT's 1 / 2 / 0 codes (A/R/EAO analysis).
     kind: ClassVar[str] = "boxes"
+    #: The files one run writes, as suffixes after ``<sequence>_<NNN>`` (OPE: after
+    #: ``<sequence>``): the result file first (written last: its presence means "complete"),
+    #: then the others. ``times_file`` is the one holding per-frame seconds.
+    result_files: ClassVar[tuple[str, ...]] = ("", "_time")
+    times_file: ClassVar[str] = "_time"
+    #: Per-sequence figures besides the boxes (see :meth:`run_extras`): key -> column title.
+    extra_columns: ClassVar[dict[str, str]] = {}
 
     @property
     def folder(self) -> str:
@@ -93,6 +105,16 @@ class Experiment(ABC):
                              on_frame=on_frame)
         return RunRecord(_one_pass_files(out.boxes, out.times), frames=len(out.boxes),
                          boxes=out.boxes, times=out.times)
+
+    def read_times(self, path: Path) -> np.ndarray:
+        """Per-frame seconds from a stored ``times_file``."""
+        return read_times(path)
+
+    def run_extras(self, files: dict[str, Path], times: np.ndarray, sequence: Sequence
+                   ) -> dict[str, float]:
+        """Figures of one stored run beyond its boxes, keyed as :attr:`extra_columns`
+        (``files``: suffix -> path of the run's files that exist). None by default."""
+        return {}
 
     def frames_of(self, sequence: Sequence, plan: RunPlan) -> int:
         """How many frames ``plan`` decodes (for the progress bar)."""

@@ -1,31 +1,19 @@
-"""The experiments by name."""
+"""The experiments by name: a shortcut to the registry's, for code that has no registry."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from stt_bench.experiments.base import Experiment
-from stt_bench.experiments.otb import OPE, SRE, TRE
-from stt_bench.experiments.realtime import Realtime
-from stt_bench.experiments.vot import VotSupervised
+if TYPE_CHECKING:
+    from stt_bench.experiments.base import Experiment
+    from stt_bench.registry import Registry
 
-__all__ = ["EXPERIMENTS", "make_experiment"]
-
-
-EXPERIMENTS: dict[str, type[Experiment]] = {
-    "ope": OPE, "tre": TRE, "sre": SRE, "realtime": Realtime, "vot-supervised": VotSupervised,
-}
+__all__ = ["make_experiment"]
 
 
-def make_experiment(name: str, **options: Any) -> Experiment:
-    """An experiment by name; ``options`` are its settings (``fps`` for realtime)."""
-    if name not in EXPERIMENTS:
-        raise ValueError(f"unknown experiment {name!r}; choose one of: "
-                         f"{', '.join(EXPERIMENTS)}")
-    cls = EXPERIMENTS[name]
-    if cls is Realtime:
-        return Realtime(**{k: v for k, v in options.items() if k == "fps" and v is not None})
-    if cls is VotSupervised:
-        keys = ("skip", "burnin", "repetitions", "eao_low", "eao_high")
-        return VotSupervised(**{k: v for k, v in options.items() if k in keys and v is not None})
-    return cls()
+def make_experiment(name: str, registry: Registry | None = None, **options: Any) -> Experiment:
+    """The experiment ``name`` (``stt-bench list experiments``) with ``options`` (``fps`` for
+    realtime; values or ``--set`` strings); the default registry unless one is given."""
+    from stt_bench.registry import default_registry
+
+    return (registry or default_registry()).make_experiment(name, options)

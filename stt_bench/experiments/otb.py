@@ -12,7 +12,8 @@ from stt_bench.datasets.base import Sequence
 from stt_bench.evaluation import matlab_colon
 from stt_bench.experiments.base import Experiment, RunPlan
 
-__all__ = ["OPE", "SRE", "SRE_SHIFTS", "TRE", "TRE_MIN_FRAMES", "TRE_SEGMENTS", "sre_box", "tre_starts"]
+__all__ = ["OPE", "SRE", "SRE_SHIFTS", "TRE", "TRE_MIN_FRAMES", "TRE_SEGMENTS", "sre_box",
+           "tre_starts"]
 
 
 #: OTB's 12 SRE perturbations, in the toolkit's order (file suffixes _001 .. _012).

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -13,7 +15,14 @@ from stt_bench.execution.loop import FramePrefetcher, timed_init, timed_update
 from stt_bench.experiments.base import Experiment, RunPlan, RunRecord
 from stt_bench.results.store import format_boxes, format_times
 
-__all__ = ["Realtime", "realtime_schedule"]
+__all__ = ["Realtime", "RealtimeOptions", "realtime_schedule"]
+
+
+@dataclass(frozen=True)
+class RealtimeOptions:
+    """``--set realtime.fps=N`` (or ``--fps N``): the camera's frame rate."""
+
+    fps: float = 30.0
 
 
 def realtime_schedule(times: np.ndarray, seen: np.ndarray, fps: float
@@ -54,6 +63,9 @@ class Realtime(Experiment):
 
     name = "realtime"
     TITLE = "real-time"
+
+    result_files: ClassVar[tuple[str, ...]] = ("", "_time", "_seen")
+    extra_columns: ClassVar[dict[str, str]] = {"seen": "Frames seen (%)", "late": "Late (%)"}
 
     def __init__(self, fps: float = 30.0) -> None:
         if not fps > 0:
@@ -102,6 +114,19 @@ class Realtime(Experiment):
         seen_text = "".join(f"{int(s)}\n" for s in seen)
         files = {"_time": format_times(times), "_seen": seen_text, "": format_boxes(boxes)}
         return RunRecord(files, frames=n, boxes=boxes, times=times)
+
+    def run_extras(self, files: dict[str, Path], times: np.ndarray, sequence: Sequence
+                   ) -> dict[str, float]:
+        """The share of frames the tracker processed, and of those the share it finished
+        after their deadline."""
+        from stt_bench.results.runs import read_seen
+
+        if "_seen" not in files:
+            return {}
+        seen = read_seen(files["_seen"], len(sequence))
+        _, late = realtime_schedule(times, seen, self.fps)
+        return {"seen": float(seen.mean()),
+                "late": float(late[1:].sum() / max(seen[1:].sum(), 1))}
 
     def replay(self, tracker: Tracker, sequence: Sequence, seen: np.ndarray,
                times: np.ndarray) -> np.ndarray:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -12,7 +14,18 @@ from stt_bench.datasets.base import Sequence
 from stt_bench.execution.loop import FramePrefetcher, timed_init, timed_update
 from stt_bench.experiments.base import Experiment, RunPlan, RunRecord
 
-__all__ = ["VotSupervised"]
+__all__ = ["VotOptions", "VotSupervised"]
+
+
+@dataclass(frozen=True)
+class VotOptions:
+    """``--set vot-supervised.OPTION=VALUE``: vot-toolkit's supervised-stack settings."""
+
+    skip: int = 5  # frames skipped after a failure before re-initialising
+    burnin: int = 10  # frames after each initialisation left out of accuracy
+    repetitions: int = 1  # runs per sequence (VOT runs 15 for stochastic trackers)
+    eao_low: int = 100  # the EAO interval
+    eao_high: int = 356
 
 
 def _valid_box(box: np.ndarray) -> bool:
@@ -32,6 +45,8 @@ class VotSupervised(Experiment):
     name = "vot-supervised"
     TITLE = "VOT supervised"
     kind = "vot"
+    result_files: ClassVar[tuple[str, ...]] = ("", "_time.value")
+    times_file: ClassVar[str] = "_time.value"
 
     def __init__(self, skip: int = 5, burnin: int = 10, repetitions: int = 1,
                  eao_low: int = 100, eao_high: int = 356) -> None:
@@ -45,6 +60,11 @@ class VotSupervised(Experiment):
     def options(self) -> dict[str, Any]:
         return {"skip": self.skip, "burnin": self.burnin, "repetitions": self.repetitions,
                 "eao_low": self.eao_low, "eao_high": self.eao_high}
+
+    def read_times(self, path: Path) -> np.ndarray:
+        from stt_bench.results.vot_files import read_vot_times
+
+        return read_vot_times(path)
 
     def plan(self, sequence: Sequence) -> list[RunPlan]:
         box = np.asarray(sequence.ground_truth[0], dtype=np.float64)

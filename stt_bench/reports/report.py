@@ -1,12 +1,14 @@
-"""Reports: find stored results, evaluate them, print the table, write tables, plots, html.
+"""The report: the printed table of one experiment, and with ``--out`` the tables, plots and
+html of every experiment that has results.
 
-:func:`run_report` is what ``stt-bench report`` (and the end of ``stt-bench run``) calls;
-:func:`evaluate_results` is the same without any output, for scripts.
+:func:`run_report` is what ``stt-bench report`` (and the end of ``stt-bench run``) calls; the
+scores come from :mod:`stt_bench.evaluation.scoring`, this module only formats them.
 """
 
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -14,10 +16,9 @@ from stt_bench.datasets.base import Dataset
 from stt_bench.evaluation import (
     EvaluationResult,
 )
-from stt_bench.evaluation.scoring import evaluate_experiment, evaluate_results, experiments_found
+from stt_bench.evaluation.scoring import ExperimentScores, experiments_found, score
 from stt_bench.experiments.base import Experiment
-from stt_bench.experiments.otb import OPE
-from stt_bench.experiments.vot import VotSupervised
+from stt_bench.experiments.catalog import make_experiment
 from stt_bench.results.discovery import TrackerResults
 from stt_bench.results.store import atomic_write_text
 
@@ -44,79 +45,74 @@ def run_report(dataset: Dataset, results_dir: Path, *, trackers: list[str] | Non
     trackers disagree most, four frames each.
     ``per_sequence`` prints the per-sequence table (rows = sequences; md, latex or json)
     instead of the summary. ``cache=False`` reads and scores every result file afresh (see
-    :func:`evaluate_results`). Warnings and the list of missing results go to ``log``
-    (default stderr). Returns 0, or 1 when some tracker has failed sequences (or nothing was
-    found).
+    :func:`~stt_bench.evaluation.scoring.evaluate_results`). Warnings and the list of missing
+    results go to ``log`` (default stderr). Returns 0, or 1 when some tracker has failed
+    sequences (or nothing was found).
     """
     log = sys.stderr if log is None else log
     if fmt not in FORMATS:
         raise ValueError(f"unknown format {fmt!r} (choose one of: {', '.join(FORMATS)})")
-    from stt_bench.reports.tables import format_sequence_table, format_table
-
     if per_sequence and fmt == "csv":
         raise ValueError("the per-sequence table comes in md, latex or json (for a CSV, "
                          "stt_bench.evaluate gives one row per tracker and sequence)")
-    table = format_sequence_table if per_sequence else format_table
-    exp = experiment if experiment is not None else OPE()
+    exp = experiment if experiment is not None else make_experiment("ope")
 
-    def write_out(**ope: Any) -> None:  # every experiment's pages, when --out is given
+    def write_out(ope: ExperimentScores | None = None) -> None:  # every experiment's pages
         if out is not None:
             _write_all(dataset, Path(results_dir), Path(out), trackers=trackers,
                        precision_threshold=precision_threshold, preset=preset, plots=plots,
-                       qualitative=qualitative, **ope)
+                       qualitative=qualitative, ope=ope)
             print(f"report written to {Path(out) / 'index.html'}", file=log)
 
-    if isinstance(exp, VotSupervised):
-        from stt_bench.evaluation.vot_scoring import evaluate_vot
+    scores = score(dataset, results_dir, exp, trackers=trackers,
+                   precision_threshold=precision_threshold, preset=preset, cache=cache)
+    if scores.empty:
+        return _nothing_found(scores, dataset, Path(results_dir), log, write_out, out)
+    stream.write(_format(scores, dataset, fmt, per_sequence, log))
+    write_out(scores if scores.found is not None else None)
+    return 1 if scores.failed else 0
+
+
+def _format(scores: ExperimentScores, dataset: Dataset, fmt: str, per_sequence: bool,
+            log: TextIO) -> str:
+    """The table of ``scores`` in ``fmt`` (warnings and missing results go to ``log``)."""
+    from stt_bench.evaluation.vot_scoring import VotEvaluation
+
+    if isinstance(scores.result, VotEvaluation):
         from stt_bench.reports.vot import format_vot_table
 
-        vot = evaluate_vot(dataset, Path(results_dir), exp, trackers)
-        if not vot.trackers:
-            print(f"stt-bench report: no VOT supervised results for dataset {dataset.name!r} "
-                  f"under {results_dir} (looked for <results>/{dataset.name}/<tracker>/"
-                  f"{exp.folder}/<seq>/<seq>_001.txt)", file=log)
-            return 1
-        stream.write(format_vot_table(vot, "json" if fmt == "json" else
-                                      "csv" if fmt == "csv" else "md"))
-        write_out()
-        return 1 if any(t.failed for t in vot.trackers.values()) else 0
-    if not isinstance(exp, OPE):
-        result, _ = evaluate_experiment(dataset, results_dir, exp, trackers=trackers,
-                                        precision_threshold=precision_threshold, preset=preset)
-        if not result.trackers:
-            print(f"stt-bench report: no {exp.title} results for dataset {dataset.name!r} "
-                  f"under {results_dir} (looked for <results>/{dataset.name}/<tracker>/"
-                  f"{exp.folder}/<seq>/<seq>_001.txt)", file=log)
-            return 1
-        _log_result(result, dataset, log)
-        stream.write(table(result, fmt))
-        write_out()
-        return 1 if any(t.failed for t in result.trackers.values()) else 0
+        return format_vot_table(scores.result, "json" if fmt == "json" else
+                                "csv" if fmt == "csv" else "md")
+    from stt_bench.reports.tables import format_sequence_table, format_table
 
-    result, found, notes = evaluate_results(dataset, results_dir, trackers=trackers,
-                                            precision_threshold=precision_threshold,
-                                            preset=preset, cache=cache)
-    if not found:
-        others = [e for e in experiments_found(dataset, results_dir) if not isinstance(e, OPE)]
-        if others:
-            print(f"stt-bench report: no OPE results for dataset {dataset.name!r}; results of "
-                  f"{', '.join(e.folder for e in others)} are there (pass --experiment)", file=log)
-            write_out()
-            return 0 if out is not None else 1
-        others = sorted(p.name for p in Path(results_dir).glob("*/*/run.json")
-                        for p in [p.parent.parent] if p.name != dataset.name) \
-            if Path(results_dir).is_dir() else []
-        hint = (f"; results of {', '.join(dict.fromkeys(others))} are there: pass "
-                f"--dataset {others[0]} (and --root)") if others else ""
-        print(f"stt-bench report: no results for dataset {dataset.name!r} under {results_dir} "
-              "(looked for <results>/<dataset>/<tracker>/<seq>.txt and the got10k, pysot, "
-              f"pytracking and OTB .mat layouts){hint}", file=log)
+    _log_result(scores.result, dataset, log)
+    table = format_sequence_table if per_sequence else format_table
+    return table(scores.result, fmt)
+
+
+def _nothing_found(scores: ExperimentScores, dataset: Dataset, results_dir: Path,
+                   log: TextIO, write_out: Callable[[], None], out: Path | None) -> int:
+    """Say where the results were looked for (and which other results are there)."""
+    exp = scores.experiment
+    looked = scores.analysis.looked_for(dataset, exp)
+    if exp.folder:
+        print(f"stt-bench report: no {exp.title} results for dataset {dataset.name!r} "
+              f"under {results_dir} (looked for {looked})", file=log)
         return 1
-    _log_result(result, dataset, log)
-    stream.write(table(result, fmt))
-    write_out(ope=(result, found))
-    failed = any(t.failed for t in result.trackers.values())
-    return 1 if failed else 0
+    others = [e for e in experiments_found(dataset, results_dir) if e.folder]
+    if others:
+        print(f"stt-bench report: no OPE results for dataset {dataset.name!r}; results of "
+              f"{', '.join(e.folder for e in others)} are there (pass --experiment)", file=log)
+        write_out()
+        return 0 if out is not None else 1
+    elsewhere = sorted(p.name for p in results_dir.glob("*/*/run.json")
+                       for p in [p.parent.parent] if p.name != dataset.name) \
+        if results_dir.is_dir() else []
+    hint = (f"; results of {', '.join(dict.fromkeys(elsewhere))} are there: pass "
+            f"--dataset {elsewhere[0]} (and --root)") if elsewhere else ""
+    print(f"stt-bench report: no results for dataset {dataset.name!r} under {results_dir} "
+          f"(looked for {looked}){hint}", file=log)
+    return 1
 
 
 def _log_result(result: EvaluationResult, dataset: Dataset, log: TextIO) -> None:
@@ -133,35 +129,31 @@ def _log_result(result: EvaluationResult, dataset: Dataset, log: TextIO) -> None
 
 def _write_all(dataset: Dataset, results_dir: Path, out: Path, *,
                trackers: list[str] | None, precision_threshold: float | None, preset: str,
-               plots: bool,
-               ope: tuple[EvaluationResult, dict[str, TrackerResults]] | None = None,
+               plots: bool, ope: ExperimentScores | None = None,
                qualitative: dict[str, Any] | None = None) -> None:
     """Every experiment with results: OPE in ``out``, the others in ``out/<folder>``."""
+    from stt_bench.evaluation.vot_scoring import VotEvaluation
+
     experiments = experiments_found(dataset, results_dir)
     pages = [(e.title, e.folder) for e in experiments]
-    if not any(isinstance(e, OPE) for e in experiments) and ope is None:
+    if all(e.folder for e in experiments) and ope is None:
         _write_links_page(out, dataset.name, pages)
     for exp in experiments:
-        if isinstance(exp, OPE):
-            result, found = ope if ope is not None else evaluate_results(
-                dataset, results_dir, trackers=trackers,
-                precision_threshold=precision_threshold, preset=preset)[:2]
-            write_report(result, out, dataset=dataset, found=found, plots=plots,
-                         pages=pages, here="", qualitative=qualitative)
-        elif isinstance(exp, VotSupervised):
-            from stt_bench.evaluation.vot_scoring import evaluate_vot
+        scores = ope if ope is not None and not exp.folder else score(
+            dataset, results_dir, exp, trackers=trackers,
+            precision_threshold=precision_threshold, preset=preset)
+        if isinstance(scores.result, VotEvaluation):
             from stt_bench.reports.html import experiment_links
             from stt_bench.reports.vot import write_vot_report
 
-            vot = evaluate_vot(dataset, results_dir, exp, trackers)
-            if vot.trackers:
-                write_vot_report(vot, out / exp.folder, experiment_links(pages, exp.folder))
-        else:
-            result, _ = evaluate_experiment(dataset, results_dir, exp, trackers=trackers,
-                                            precision_threshold=precision_threshold,
-                                            preset=preset)
-            write_report(result, out / exp.folder, dataset=None, found=None, plots=plots,
-                         pages=pages, here=exp.folder)
+            if scores.result.trackers:
+                write_vot_report(scores.result, out / exp.folder,
+                                 experiment_links(pages, exp.folder))
+            continue
+        write_report(scores.result, out / exp.folder,
+                     dataset=dataset if scores.found is not None else None,
+                     found=scores.found, plots=plots, pages=pages, here=exp.folder,
+                     qualitative=qualitative if scores.found is not None else None)
 
 
 def _write_links_page(out: Path, dataset: str, pages: list[tuple[str, str]]) -> None:

@@ -1,9 +1,10 @@
 """Read back the runs of an experiment other than OPE (TRE, SRE, real-time) for evaluation.
 
 Layout (see :meth:`stt_bench.results.store.ResultStore.run_path`):
-``<results>/<dataset>/<tracker>/<experiment>/<seq>/<seq>_<NNN>.txt`` plus ``_time`` (and for
-real-time runs ``_seen``) files. The start frame of each run is not stored: the experiment's
-plan for the sequence is recomputed from the dataset, exactly as the runner made it.
+``<results>/<dataset>/<tracker>/<experiment>/<seq>/<seq>_<NNN>.txt`` plus the other files the
+experiment declares (``_time``; for real-time runs ``_seen``). The start frame of each run is
+not stored: the experiment's plan for the sequence is recomputed from the dataset, exactly as
+the runner made it.
 """
 
 from __future__ import annotations
@@ -14,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from stt_bench.datasets.base import Dataset
+from stt_bench.errors import ResultFileError
 from stt_bench.experiments.base import Experiment
-from stt_bench.experiments.realtime import Realtime, realtime_schedule
-from stt_bench.results.parser import read_boxes, read_times
-from stt_bench.results.store import ResultFileError, ResultStore
+from stt_bench.results.parser import read_boxes
+from stt_bench.results.store import ResultStore
 from stt_bench.results.timing import fps_summary
 
 __all__ = ["ExperimentResults", "collect_runs", "read_seen"]
@@ -32,8 +33,9 @@ class ExperimentResults:
     fps: dict[str, float] = field(default_factory=dict)
     failed: dict[str, Path] = field(default_factory=dict)  # sequence -> a run's .error.txt
     incomplete: dict[str, int] = field(default_factory=dict)  # sequence -> runs missing
-    seen: dict[str, float] = field(default_factory=dict)  # real-time: fraction processed
-    late: dict[str, float] = field(default_factory=dict)  # real-time: processed, but late
+    #: the experiment's per-sequence figures (Experiment.run_extras), e.g. real-time's
+    #: "seen" (fraction processed) and "late" (processed, but late): key -> sequence -> value
+    extras: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
 def read_seen(path: Path, n: int) -> np.ndarray:
@@ -82,14 +84,12 @@ def collect_runs(dataset: Dataset, results_dir: Path, experiment: Experiment,
                 if not path().is_file():
                     continue
                 runs.append((plan.start, read_boxes(path())))
-                if path("_time").is_file():
-                    times = read_times(path("_time"))
+                if path(experiment.times_file).is_file():
+                    times = experiment.read_times(path(experiment.times_file))
                     speeds.append(fps_summary(times)["fps"])
-                    if isinstance(experiment, Realtime) and path("_seen").is_file():
-                        seen = read_seen(path("_seen"), len(seq))
-                        _, late = realtime_schedule(times, seen, experiment.fps)
-                        out.seen[seq.name] = float(seen.mean())
-                        out.late[seq.name] = float(late[1:].sum() / max(seen[1:].sum(), 1))
+                    files = {s: path(s) for s in experiment.result_files if path(s).is_file()}
+                    for key, value in experiment.run_extras(files, times, seq).items():
+                        out.extras.setdefault(key, {})[seq.name] = value
             if runs and len(runs) == len(plans[seq.name]) and seq.name not in out.failed:
                 out.runs[seq.name] = runs
                 finite = [v for v in speeds if np.isfinite(v)]

@@ -13,8 +13,9 @@ __all__ = ["Executor"]
 
 class Executor(ABC):
     """Where jobs run. ``run`` yields each (job, outcome) as it finishes, in any order, after
-    writing it with :func:`store_job` in this process (workers only compute: see
-    :func:`compute_job`); a job's own failures are outcomes, never exceptions. ``bar`` (a
+    writing it with :func:`~stt_bench.execution.jobs.store_job` in this process (workers only
+    compute: see :func:`~stt_bench.execution.jobs.compute_job`); a job's own failures are
+    outcomes, never exceptions. ``bar`` (a
     tqdm or None) is advanced by the frames the executor has seen."""
 
     name: str = "local"
@@ -26,3 +27,6 @@ class Executor(ABC):
     @abstractmethod
     def run(self, jobs: list[JobSpec], bar: Any = None) -> Iterator[tuple[JobSpec, JobOutcome]]:
         """Run ``jobs``; yield (job, outcome) as each finishes."""
+
+    def close(self) -> None:
+        """Release what the executor holds (child processes, a cluster); idempotent."""
