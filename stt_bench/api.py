@@ -18,6 +18,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
+from stt_bench.benchmark import make_executor, select_dataset
 from stt_bench.errors import UsageError
 from stt_bench.execution.settings import DEFAULT_DATASET
 
@@ -39,30 +40,6 @@ def _registry(plugins: Sequence[str] = ()) -> Registry:
     from stt_bench.registry import Registry, default_registry
 
     return Registry(list(plugins)) if plugins else default_registry()
-
-
-def select_dataset(dataset: str | Dataset, *, root: str | Path | None = None,
-                   split: str | None = None, sequences: Sequence[str] | None = None,
-                   registry: Registry | None = None) -> Dataset:
-    """A dataset (by name or as is) restricted to ``split`` / ``sequences``.
-
-    Without either, a dataset that has a ``test`` split is cut to it (the paper's protocol);
-    ``split="all"`` keeps every sequence.
-    """
-    from stt_bench.datasets.base import Dataset as _Dataset
-
-    if isinstance(dataset, _Dataset):
-        ds = dataset
-    else:
-        ds = (registry or _registry()).load_dataset(dataset, root)
-    names = list(sequences) if sequences else None
-    if split is None and "test" in ds.splits and not names:
-        split = "test"
-    if split == "all":
-        split = None
-    if names is None and split is None:
-        return ds
-    return ds.select(names, split=split)
 
 
 def load_dataset(name: str, root: str | Path | None = None, *, split: str | None = "all",
@@ -99,36 +76,6 @@ def make_experiment(experiment: str | Experiment, fps: float | None = None, *,
         return experiment
     return Benchmark(experiment=experiment, options=options, fps=fps,
                      plugins=plugins).experiment
-
-
-def make_executor(executor: str | Executor = "local", *, jobs: int = 1,
-                  threads: int | None = None, scheduler: str | None = None,
-                  timing: str = "parallel", plugins: Sequence[str] = (),
-                  registry: Registry | None = None, timeout_frame: float | None = None,
-                  timeout_seq: float | None = None,
-                  memory_limit: float | str | None = None) -> Executor | None:
-    """``local`` (this process, or ``jobs`` worker processes) or ``dask`` (a running
-    cluster at ``scheduler``, else a LocalCluster sized to this machine, each worker running
-    its jobs under the watchdog's limits); an Executor instance is returned as is. None means
-    the runner's default for ``jobs``."""
-    from stt_bench.execution.executors.base import Executor as _Executor
-
-    if isinstance(executor, _Executor):
-        return executor
-    if executor == "local":
-        if scheduler is not None:
-            raise UsageError("--scheduler needs --executor dask")
-        if timing == "serial" and jobs > 1:
-            raise UsageError("--timing serial on this machine is --jobs 1 (one timed job at a "
-                             "time); or use --executor dask --timing serial")
-        return None
-    if executor == "dask":
-        from stt_bench.execution.executors.dask import DaskExecutor
-
-        return DaskExecutor(scheduler=scheduler, plugins=list(plugins), threads=threads,
-                            timing=timing, timeout_frame=timeout_frame,
-                            timeout_seq=timeout_seq, memory_limit=memory_limit)
-    raise UsageError(f"unknown executor {executor!r}; choose local or dask")
 
 
 def run(trackers: Sequence[str] | str, dataset: str | Dataset = DEFAULT_DATASET, *,

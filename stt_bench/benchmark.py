@@ -41,7 +41,7 @@ if TYPE_CHECKING:
     from stt_bench.experiments.base import Experiment
     from stt_bench.registry import Registry
 
-__all__ = ["Benchmark", "Evaluation", "Report"]
+__all__ = ["Benchmark", "Evaluation", "Report", "make_executor", "select_dataset"]
 
 #: The columns of Evaluation.to_frame() for box experiments, in order.
 FRAME_COLUMNS = ["tracker", "sequence", "experiment", "success_auc", "precision",
@@ -113,6 +113,62 @@ class Report:
     files: list[Path] = field(default_factory=list)
 
 
+def select_dataset(dataset: str | Dataset, *, root: str | Path | None = None,
+                   split: str | None = None, sequences: Sequence[str] | None = None,
+                   registry: Registry | None = None) -> Dataset:
+    """A dataset (by name or as is) restricted to ``split`` / ``sequences``.
+
+    Without either, a dataset that has a ``test`` split is cut to it (the paper's protocol);
+    ``split="all"`` keeps every sequence.
+    """
+    from stt_bench.datasets.base import Dataset as _Dataset
+
+    if isinstance(dataset, _Dataset):
+        ds = dataset
+    else:
+        from stt_bench.registry import default_registry
+
+        ds = (registry or default_registry()).load_dataset(dataset, root)
+    names = list(sequences) if sequences else None
+    if split is None and "test" in ds.splits and not names:
+        split = "test"
+    if split == "all":
+        split = None
+    if names is None and split is None:
+        return ds
+    return ds.select(names, split=split)
+
+
+def make_executor(executor: str | Executor = "local", *, jobs: int = 1,
+                  threads: int | None = None, scheduler: str | None = None,
+                  timing: str = "parallel", plugins: Sequence[str] = (),
+                  registry: Registry | None = None, timeout_frame: float | None = None,
+                  timeout_seq: float | None = None,
+                  memory_limit: float | str | None = None) -> Executor | None:
+    """``local`` (this process, or ``jobs`` worker processes) or ``dask`` (a running
+    cluster at ``scheduler``, else a LocalCluster sized to this machine, each worker running
+    its jobs under the watchdog's limits); an Executor instance is returned as is. None means
+    the runner's default for ``jobs``."""
+    from stt_bench.execution.executors.base import Executor as _Executor
+
+    if isinstance(executor, _Executor):
+        return executor
+    if executor == "local":
+        if scheduler is not None:
+            raise UsageError("--scheduler needs --executor dask")
+        if timing == "serial" and jobs > 1:
+            raise UsageError("--timing serial on this machine is --jobs 1 (one timed job at a "
+                             "time); or use --executor dask --timing serial")
+        return None
+    if executor == "dask":
+        from stt_bench.execution.executors.dask import DaskExecutor
+
+        return DaskExecutor(scheduler=scheduler, plugins=list(plugins), threads=threads,
+                            timing=timing, timeout_frame=timeout_frame,
+                            timeout_seq=timeout_seq, memory_limit=memory_limit)
+    raise UsageError(f"unknown executor {executor!r}; choose local or dask")
+
+
 class Benchmark:
     """A dataset selection, an experiment and a results folder, bound once.
 
@@ -163,8 +219,6 @@ class Benchmark:
     def dataset(self) -> Dataset:
         """The selected sequences (loaded on first use)."""
         if self._dataset is None:
-            from stt_bench.api import select_dataset
-
             sel = self.selection
             given = self._dataset_given
             self._dataset = select_dataset(
@@ -201,7 +255,6 @@ class Benchmark:
             timeout_frame: float | None = 300.0, timeout_seq: float | None = None,
             memory_limit: float | str | None = "auto") -> RunSummary:
         """Run ``trackers`` and store the results; see :func:`stt_bench.run`."""
-        from stt_bench.api import make_executor
         from stt_bench.contract.tracker import build_params
         from stt_bench.execution.runner import execute
 

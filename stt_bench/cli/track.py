@@ -1,6 +1,6 @@
 """``stt-bench track`` and ``stt-bench dataset import``: their parsers and commands.
 
-Light at import (argparse only), like cli.py, so that ``stt-bench --help`` stays fast; the
+Light at import (argparse only), like cli/app.py, so that ``stt-bench --help`` stays fast; the
 commands import OpenCV when they run.
 """
 
@@ -21,7 +21,7 @@ FIRST_FRAME = "first-frame.png"
 
 def parse_box(text: str) -> list[float]:
     """``"x,y,w,h"`` (commas or spaces) -> 4 floats with w, h > 0; else a UsageError."""
-    from stt_bench.api import UsageError
+    from stt_bench.errors import UsageError
 
     parts = [p for p in text.replace(",", " ").split() if p]
     try:
@@ -131,7 +131,7 @@ def _select_box(image: Any) -> list[float] | None:
 def _write_first_frame(args: argparse.Namespace, why: str) -> int:
     import cv2
 
-    from stt_bench.api import UsageError
+    from stt_bench.errors import UsageError
     from stt_bench.live.sources import first_frame
 
     with _quiet_stderr():
@@ -149,9 +149,9 @@ def _write_first_frame(args: argparse.Namespace, why: str) -> int:
 def cmd_track(args: argparse.Namespace) -> int:
     """Run :func:`stt_bench.live.session.track` and write what was asked; exit 0, 1 when the source
     broke after some frames, 2 when it could not be used, 130 on Ctrl-C."""
-    from stt_bench.api import UsageError
     from stt_bench.cli.options import parse_sets
     from stt_bench.contract.tracker import build_params
+    from stt_bench.errors import UsageError
     from stt_bench.live.sources import SourceError, first_frame
     from stt_bench.registry import Registry
 
@@ -183,9 +183,9 @@ def cmd_track(args: argparse.Namespace) -> int:
     try:
         return _run(args, tracker, box)
     finally:
-        close = getattr(tracker, "close", None)
-        if callable(close):
-            close()
+        from stt_bench.contract.tracker import close_tracker
+
+        close_tracker(tracker)
 
 
 def _run(args: argparse.Namespace, tracker: Any, box: list[float]) -> int:
