@@ -15,14 +15,14 @@ from hypothesis import strategies as st
 
 from stt_bench.datasets.base import DatasetError
 from stt_bench.datasets.fileio import (
+    GROUND_TRUTH,
     DatasetWarning,
-    _rows_of,
-    fast_number_matrix,
     image_size,
     list_frames,
     read_attribute_table,
 )
 from stt_bench.datasets.otb import load_otb, parse_ground_truth
+from stt_bench.results.parser import exact_table, fast_table
 
 _ENCODED: dict[tuple[str, int, int], bytes] = {}
 
@@ -145,8 +145,8 @@ def test_fast_and_exact_parsers_agree(rows: list[list[str]], seps: list[str], eo
         for i, row in enumerate(rows)
     ]
     text = eol.join(lines) + (eol if final_newline else "")
-    exact = _rows_of(Path("g.txt"), text.splitlines(), "hint")
-    fast = fast_number_matrix(text.splitlines())
+    exact = exact_table(Path("g.txt"), text.splitlines(), GROUND_TRUTH)
+    fast = fast_table(text.splitlines(), GROUND_TRUTH)
     if fast is None:
         assert len({len(r) for r in exact}) > 1  # declined only for ragged rows
     else:

@@ -1,17 +1,16 @@
 """File reading shared by every layout loader (OTB, STT, VOT) and by video import and live.
 
-Text files (BOM, CRLF and a missing final newline tolerated), number tables with errors that
-name the file and line, attribute files and tables, frame folders (numbering, mixed image
-kinds), image sizes from headers, the search for sequence folders under a root, and assembling
-the sequences found into a :class:`Dataset` (name clashes, subsets / splits, the attribute
-table). Layout-specific files (OTB's ``groundtruth_rect*.txt`` and ``cfg.json``, VOT's
-``groundtruth.txt`` and tags) are read by the layout's own module.
+Text files (BOM, CRLF and a missing final newline tolerated), number tables (read by the one
+number-file parser, :mod:`stt_bench.results.parser`, with errors that name the file and line
+in the datasets' wording: :data:`GROUND_TRUTH`), attribute files and tables, frame folders
+(numbering, mixed image kinds), image sizes from headers, the search for sequence folders
+under a root, and assembling the sequences found into a :class:`Dataset` (name clashes,
+subsets / splits, the attribute table). Layout-specific files (OTB's ``groundtruth_rect*.txt``
+and ``cfg.json``, VOT's ``groundtruth.txt`` and tags) are read by the layout's own module.
 """
 
 from __future__ import annotations
 
-import io
-import math
 import os
 import re
 import struct
@@ -23,25 +22,25 @@ from typing import BinaryIO
 import numpy as np
 
 from stt_bench.datasets.base import Dataset, DatasetError, Sequence
+from stt_bench.results.parser import TableFormat, content_lines, parse_table
 
 __all__ = [
     "BOX_HINT",
     "DatasetWarning",
     "FRAME_DIRS",
+    "GROUND_TRUTH",
     "IMAGE_EXTENSIONS",
     "ROOT_ATTRIBUTE_TABLES",
     "assemble",
     "check_root",
     "dataset_warning",
-    "fast_number_matrix",
     "find_sequence_folders",
     "frame_names",
     "image_size",
     "list_frames",
     "read_attribute_table",
     "read_attributes_file",
-    "read_number_matrix",
-    "read_number_rows",
+    "read_number_table",
     "read_text",
 ]
 
@@ -52,7 +51,19 @@ FRAME_DIRS = ("img", "color", "imgs", "images")
 ROOT_ATTRIBUTE_TABLES = ("attributes.csv", "attributes.txt")
 BOX_HINT = "expected 4 numbers x, y, w, h separated by commas, tabs or spaces"
 
-_SPLIT = re.compile(r"\s*,\s*|\s+")  # one comma (with any spaces) or a run of spaces
+#: Every dataset number file (ground truth, VOT tags): ``<file>:<line>: ...; <hint>`` errors,
+#: a blank line before the end or an empty token (``1,,2``) refused, each token checked in
+#: turn and the count per line (the layout's ``columns``) after the whole file.
+GROUND_TRUTH = TableFormat(
+    error=DatasetError,
+    where="{path}:{line}",
+    empty_line="{where}: empty line before the end of the file; {hint}",
+    not_number="{where}: {token!r} is not a number in {text!r}; {hint}",
+    infinite="{where}: {token!r} is not a finite number; {hint}",
+    wrong_count="{where}: found {count} number{plural}; {hint}",
+    hint=BOX_HINT,
+)
+
 _LAST_NUMBER = re.compile(r"(\d+)(?!.*\d)")
 _SPLIT_FOLDERS = {"train": "train", "training": "train", "test": "test", "testing": "test",
                   "val": "val", "validation": "val"}
@@ -81,71 +92,21 @@ def read_text(path: Path) -> str:
 
 
 def _content_lines(path: Path) -> list[str]:
-    lines = read_text(path).splitlines()  # CRLF, CR and LF alike
-    while lines and not lines[-1].strip():
-        lines.pop()
-    return lines
+    return content_lines(read_text(path))  # CRLF, CR and LF alike; trailing blank lines dropped
 
 
-# Anything the fast parser could read differently from the exact one: a line that is blank or
-# starts with a comma, two commas in a row, a comma at the end of a line.
-_NOT_PLAIN = re.compile(r"(?:^|\n)[ \t]*(?:,|\n|$)|,[ \t]*(?:,|\n|$)")
+def read_number_table(path: Path, fmt: TableFormat = GROUND_TRUTH
+                      ) -> np.ndarray | list[list[float]]:
+    """The numbers on each line of ``path`` (split on a comma, tabs or any whitespace), by the
+    one number-file parser (:func:`stt_bench.results.parser.parse_table`): one matrix when
+    numpy's C reader takes the whole file, else the exact reader's list of rows.
 
-
-def fast_number_matrix(lines: list[str]) -> np.ndarray | None:
-    """All lines as one float64 matrix, parsed by numpy's C reader, when they are plainly
-    well-formed (same count of finite numbers or NaN on every line); else None, and the exact
-    line-by-line parser then says what is wrong."""
-    body = "\n".join(lines)
-    if not body or _NOT_PLAIN.search(body):
-        return None
-    try:
-        arr = np.loadtxt(io.StringIO(body.replace(",", " ")), dtype=np.float64, ndmin=2,
-                         comments=None)
-    except ValueError:
-        return None
-    if arr.shape[0] != len(lines) or np.isinf(arr).any():
-        return None
-    return arr
-
-
-def _rows_of(path: Path, lines: list[str], hint: str) -> list[list[float]]:
-    rows: list[list[float]] = []
-    for lineno, line in enumerate(lines, start=1):
-        text = line.strip()
-        if not text:
-            raise DatasetError(f"{path}:{lineno}: empty line before the end of the file; {hint}")
-        values: list[float] = []
-        for token in _SPLIT.split(text):
-            try:
-                value = float(token)
-            except ValueError:
-                shown = token if token else "(nothing between two separators)"
-                raise DatasetError(f"{path}:{lineno}: {shown!r} is not a number in "
-                                   f"{text!r}; {hint}") from None
-            if math.isinf(value):
-                raise DatasetError(f"{path}:{lineno}: {token!r} is not a finite number; {hint}")
-            values.append(value)
-        rows.append(values)
-    return rows
-
-
-def read_number_rows(path: Path, hint: str = BOX_HINT) -> list[list[float]]:
-    """The numbers on each line of ``path`` (split on a comma, tabs or any whitespace).
-
-    CRLF line ends, a missing final newline and blank trailing lines are fine; a blank line
-    before the end, or a token that is not a number, raises :class:`DatasetError` naming the
-    file, the 1-based line and ``hint``. ``nan`` is accepted (an absent target); ``inf`` is not.
+    CRLF line ends, a BOM, a missing final newline and blank trailing lines are fine; a blank
+    line before the end, an empty token or one that is not a number, or a count of numbers
+    ``fmt.columns`` does not allow raises :class:`DatasetError` naming the file, the 1-based
+    line and ``fmt.hint``. ``nan`` is accepted (an absent target); ``inf`` is not.
     """
-    return _rows_of(path, _content_lines(path), hint)
-
-
-def read_number_matrix(path: Path, hint: str = BOX_HINT) -> np.ndarray | list[list[float]]:
-    """Like :func:`read_number_rows`, as one matrix when every line has as many numbers
-    (fast: numpy's C reader), else as the exact parser's list of rows."""
-    lines = _content_lines(path)
-    arr = fast_number_matrix(lines)
-    return arr if arr is not None else _rows_of(path, lines, hint)
+    return parse_table(path, _content_lines(path), fmt)
 
 
 # --- attributes --------------------------------------------------------------------------

@@ -18,14 +18,14 @@ import json
 import os
 import re
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from stt_bench.datasets.base import Dataset, DatasetError, Sequence
 from stt_bench.datasets.fileio import (
-    BOX_HINT,
+    GROUND_TRUTH,
     assemble,
     check_root,
     dataset_warning,
@@ -33,7 +33,7 @@ from stt_bench.datasets.fileio import (
     frame_names,
     image_size,
     read_attributes_file,
-    read_number_matrix,
+    read_number_table,
     read_text,
 )
 from stt_bench.datasets.otb100_table import OTB_ATTRIBUTES, Otb100Entry, is_otb100_folder
@@ -44,6 +44,7 @@ __all__ = [
     "FRAME_ATTRIBUTES_FILE",
     "GT_PREFIX",
     "OTB_ATTRIBUTES",
+    "OTB_BOXES",
     "gt_files",
     "load_otb",
     "load_otb_folder",
@@ -54,6 +55,8 @@ GT_PREFIX = "groundtruth_rect"
 FRAME_ATTRIBUTES_FILE = "frame_attributes.csv"
 
 _TABLE_SOURCE = "the OTB-100 table"
+#: ``groundtruth_rect*.txt``: 4 numbers on every line.
+OTB_BOXES = replace(GROUND_TRUTH, columns=lambda count: count == 4)
 
 
 # --- files -------------------------------------------------------------------------------
@@ -61,14 +64,7 @@ _TABLE_SOURCE = "the OTB-100 table"
 
 def parse_ground_truth(path: Path) -> np.ndarray:
     """OTB ground truth as an N x 4 float64 array ``[x, y, w, h]`` (NaN / zero rows kept)."""
-    rows = read_number_matrix(path)
-    if isinstance(rows, np.ndarray) and rows.shape[1] == 4:
-        return rows
-    for lineno, row in enumerate(rows, start=1):
-        if len(row) != 4:
-            raise DatasetError(f"{path}:{lineno}: found {len(row)} number"
-                               f"{'' if len(row) == 1 else 's'}; {BOX_HINT}")
-    return np.asarray(rows, dtype=np.float64).reshape(-1, 4)
+    return np.asarray(read_number_table(path, OTB_BOXES), dtype=np.float64).reshape(-1, 4)
 
 
 def _read_frame_attributes(path: Path, n: int) -> dict[str, np.ndarray]:

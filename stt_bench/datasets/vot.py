@@ -13,6 +13,7 @@ return boxes in the dataset's own convention, so evaluation is consistent within
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -20,18 +21,19 @@ import numpy as np
 from stt_bench.boxes import polygon_to_box
 from stt_bench.datasets.base import Dataset, DatasetError, Sequence
 from stt_bench.datasets.fileio import (
+    GROUND_TRUTH,
     assemble,
     check_root,
     dataset_warning,
     find_sequence_folders,
     image_size,
     list_frames,
-    read_number_matrix,
-    read_number_rows,
+    read_number_table,
     read_text,
 )
 
-__all__ = ["VOT_ATTRIBUTES", "VOT_TAGS", "load_vot", "load_vot_sequence", "parse_vot_ground_truth"]
+__all__ = ["VOT_ATTRIBUTES", "VOT_REGIONS", "VOT_TAGS", "load_vot", "load_vot_sequence",
+           "parse_vot_ground_truth"]
 
 VOT_TAGS: dict[str, str] = {
     "occlusion": "OCC",
@@ -51,6 +53,15 @@ _HINT = ("expected 4 numbers x, y, w, h or a polygon of 3+ corners x1, y1, x2, y
          "separated by commas, tabs or spaces")
 
 
+def _is_region(count: int) -> bool:
+    return count == 4 or (count >= 6 and count % 2 == 0)  # a box, or a polygon's corners
+
+
+#: ``groundtruth.txt``: a box or a polygon on each line, one or the other.
+VOT_REGIONS = replace(GROUND_TRUTH, hint=_HINT, columns=_is_region)
+_TAGS = replace(GROUND_TRUTH, hint="expected one 0 or 1 per frame")
+
+
 def parse_vot_ground_truth(path: Path) -> np.ndarray:
     """VOT ground truth as N x 4 ``[x, y, w, h]`` (polygons converted; NaN rows kept)."""
     text_lines = read_text(path).splitlines()
@@ -58,29 +69,19 @@ def parse_vot_ground_truth(path: Path) -> np.ndarray:
         if line.lstrip().startswith("m"):
             raise DatasetError(f"{path}:{lineno}: a segmentation mask (VOT2020 'm...' line); "
                                f"masks are not supported: {_HINT}")
-    rows = read_number_matrix(path, _HINT)
+    rows = read_number_table(path, VOT_REGIONS)
     if isinstance(rows, np.ndarray):
-        k = rows.shape[1]
-        if k == 4:
-            return rows
-        if k >= 6 and k % 2 == 0:
-            return polygon_to_box(rows)
+        return rows if rows.shape[1] == 4 else polygon_to_box(rows)
     out = np.empty((len(rows), 4), dtype=np.float64)
-    for lineno, row in enumerate(rows, start=1):
-        k = len(row)
-        if k == 4:
-            out[lineno - 1] = row
-        elif k >= 6 and k % 2 == 0:
-            out[lineno - 1] = polygon_to_box(np.asarray(row))[0]
-        else:
-            raise DatasetError(f"{path}:{lineno}: found {k} number{'' if k == 1 else 's'}; "
-                               f"{_HINT}")
+    for i, row in enumerate(rows):  # boxes and polygons mixed
+        out[i] = row if len(row) == 4 else polygon_to_box(np.asarray(row))[0]
     return out
 
 
 def _read_tag(path: Path, n: int) -> np.ndarray:
     """A VOT per-frame tag file: one 0/1 per line (a shorter file: the rest are 0)."""
-    rows = read_number_rows(path, "expected one 0 or 1 per frame")
+    table = read_number_table(path, _TAGS)
+    rows = table.tolist() if isinstance(table, np.ndarray) else table
     flags = np.zeros(n, dtype=bool)
     for lineno, row in enumerate(rows, start=1):
         if len(row) != 1 or row[0] not in (0.0, 1.0):
