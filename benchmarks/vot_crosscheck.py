@@ -15,7 +15,8 @@ What it does (deterministic: everything comes from ``--seed``, default 13):
 2. writes a minimal vot-toolkit workspace in a temporary folder: ``config.yaml``, a stack
    file with the supervised analyses (several burn-in / unknown / bounds / EAO interval
    settings), ``trackers.ini``, ``sequences/<seq>/{sequence,groundtruth.txt}`` and the runs,
-   written by our ``write_vot_result`` (so the toolkit also reads our files);
+   written the way the runner writes a VOT run (``ResultStore.write_run`` with
+   ``format_vot_trajectory`` / ``format_vot_times``), so the toolkit also reads our files;
 3. runs ``vot analysis`` with the side venv's python and reads its JSON output, and also
    has the toolkit's ``calculate_overlap`` score a set of awkward box pairs and its
    ``Trajectory.write`` write the same runs (compared with our files byte for byte);
@@ -222,9 +223,15 @@ def _gt_lines(gt: list[list[float | None]]) -> list[str]:
             for row in gt]
 
 
+def _run_files(run: dict[str, Any]) -> dict[str, str]:
+    """The files of one supervised run, as the VOT experiment's runs return them."""
+    return {"": vf.format_vot_trajectory(run["entries"]),
+            "_time.value": vf.format_vot_times(run["times"], frames=len(run["entries"]))}
+
+
 def build_workspace(data: dict[str, Any], root: Path) -> None:
     """A minimal vot-toolkit workspace for ``data`` under ``root``."""
-    from stt_bench.results.vot_files import write_vot_result
+    from stt_bench.results.store import ResultStore
 
     reps = max(len(s["runs"]) for s in data["sequences"])
     stack = {"title": "stt-bench cross-check", "experiments": {EXPERIMENT: {
@@ -237,6 +244,8 @@ def build_workspace(data: dict[str, Any], root: Path) -> None:
     seq_root = root / "sequences"
     seq_root.mkdir()
     (seq_root / "list.txt").write_text("".join(s["name"] + "\n" for s in data["sequences"]))
+    # vot-toolkit's workspace has no dataset level: its results/ folder takes that place
+    store = ResultStore(root)
     for s in data["sequences"]:
         folder = seq_root / s["name"]
         folder.mkdir()
@@ -245,15 +254,12 @@ def build_workspace(data: dict[str, Any], root: Path) -> None:
             "channels.color=color/%08d.jpg\nfps=30\n")
         (folder / "groundtruth.txt").write_text("".join(x + "\n" for x in _gt_lines(s["gt"])))
         for rep, run in enumerate(s["runs"], start=1):
-            write_vot_result(root / "results", TRACKER, EXPERIMENT, s["name"], run["entries"],
-                             run["times"], repetition=rep)
+            store.write_run("results", TRACKER, s["name"], EXPERIMENT, rep, _run_files(run))
 
 
 def run_vot(data: dict[str, Any], vot_python: str) -> dict[str, Any]:
     """The toolkit's numbers for ``data``: its analyses, its overlaps of the box pairs, and
     how many of our result files (trajectory, times) differ from the toolkit's own."""
-    from stt_bench.results.vot_files import vot_time_path, vot_trajectory_path
-
     with tempfile.TemporaryDirectory(prefix="vot-crosscheck-") as tmp:
         root = Path(tmp) / "workspace"
         root.mkdir()
@@ -283,10 +289,10 @@ def run_vot(data: dict[str, Any], vot_python: str) -> dict[str, Any]:
         if proc.returncode != 0:
             raise RuntimeError(f"vot writer helper failed:\n{proc.stdout}\n{proc.stderr}")
         vot_texts = json.loads(runs_out.read_text())
-        ours_texts = [[vot_trajectory_path(root / "results", TRACKER, EXPERIMENT, seq["name"],
-                                           rep).read_text(),
-                       vot_time_path(root / "results", TRACKER, EXPERIMENT, seq["name"],
-                                     rep).read_text()]
+        ours_texts = [[vf.vot_trajectory_path(root / "results", TRACKER, EXPERIMENT,
+                                              seq["name"], rep).read_text(),
+                       vf.vot_time_path(root / "results", TRACKER, EXPERIMENT, seq["name"],
+                                        rep).read_text()]
                       for seq in data["sequences"] for rep in range(1, len(seq["runs"]) + 1)]
         differing = sum(a != b for va, oa in zip(vot_texts, ours_texts, strict=True)
                         for a, b in zip(va, oa, strict=True))
@@ -313,18 +319,11 @@ def run_vot(data: dict[str, Any], vot_python: str) -> dict[str, Any]:
 
 def fixture_inputs(data: dict[str, Any]) -> dict[str, Any]:
     """The inputs as the text of the files the toolkit read (what the fixture stores)."""
-    from stt_bench.results.vot_files import write_vot_trajectory
-
-    seqs = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for s in data["sequences"]:
-            runs = []
-            for run in s["runs"]:
-                path = Path(tmp) / "run.txt"
-                write_vot_trajectory(path, run["entries"])
-                runs.append(path.read_text().splitlines())
-            seqs.append({"name": s["name"], "width": s["width"], "height": s["height"],
-                         "groundtruth": _gt_lines(s["gt"]), "runs": runs})
+    seqs = [{"name": s["name"], "width": s["width"], "height": s["height"],
+             "groundtruth": _gt_lines(s["gt"]),
+             "runs": [vf.format_vot_trajectory(run["entries"]).splitlines()
+                      for run in s["runs"]]}
+            for s in data["sequences"]]
     return {"sequences": seqs, "overlap_pairs": data["overlap_pairs"]}
 
 

@@ -40,13 +40,13 @@ def test_results_layout_and_format(toy_registry: Registry, toy_root: Path,
     summary = _run(toy_registry, toy_root, tmp_path, ["toy-static"])
     assert not summary.failed
     store = ResultStore(tmp_path)
-    boxes = read_boxes(store.boxes_path("toy", "toy-static", "toy00"))
+    boxes = read_boxes(store.run_path("toy", "toy-static", "toy00"))
     gt = toy_registry.load_dataset("toy", toy_root)["toy00"].ground_truth
     assert boxes.shape == (12, 4)
     np.testing.assert_allclose(boxes, np.repeat(gt[:1], 12, axis=0))
-    first = store.boxes_path("toy", "toy-static", "toy00").read_text().splitlines()[0]
+    first = store.run_path("toy", "toy-static", "toy00").read_text().splitlines()[0]
     assert first == ",".join(f"{v:.4f}" for v in gt[0])  # line 1 = init box, 4 decimals
-    assert read_times(store.times_path("toy", "toy-static", "toy00")).shape == (12,)
+    assert read_times(store.run_path("toy", "toy-static", "toy00", suffix="_time")).shape == (12,)
     assert not list(tmp_path.rglob("*.tmp"))
 
 
@@ -62,7 +62,8 @@ def test_timing_excludes_decoding(toy_registry: Registry,
         seq = toy_registry.load_dataset(dataset, root).sequences[0]
         if dataset == "toy-hd":
             assert seq.frame(0).shape == (1080, 1920, 3)
-        times = read_times(ResultStore(results).times_path(dataset, "toy-sleep", seq.name))
+        times = read_times(ResultStore(results).run_path(dataset, "toy-sleep", seq.name,
+                                                          suffix="_time"))
         fps[dataset] = fps_summary(times)["fps"]
         assert fps[dataset] <= 101, fps  # a 10 ms sleep is never shorter
     assert abs(fps["toy-hd"] / fps["toy"] - 1) < 0.25, fps

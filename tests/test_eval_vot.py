@@ -15,6 +15,7 @@ import pytest
 
 from stt_bench.evaluation import vot as va
 from stt_bench.results import vot_files as vf
+from stt_bench.results.store import ResultStore
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
@@ -99,15 +100,26 @@ def test_read_rejects_binary_and_missing_files(tmp_path: Path) -> None:
 
 def test_result_layout_and_times(tmp_path: Path) -> None:
     traj, times = [1, [1, 2, 3, 4], 2, 0], [0.25, 0.01, 0.5, None]
-    tpath, time_path = vf.write_vot_result(tmp_path, "trk", "baseline", "seq", traj, times,
-                                           repetition=2)
+    # Written as the runner writes a VOT run; vot-toolkit's workspace has no dataset level,
+    # so its results folder (tmp_path) is the store's dataset folder.
+    store = ResultStore(tmp_path.parent)
+    store.write_run(tmp_path.name, "trk", "seq", "baseline", 2,
+                    {"": vf.format_vot_trajectory(traj),
+                     "_time.value": vf.format_vot_times(times, frames=len(traj))})
+    tpath = vf.vot_trajectory_path(tmp_path, "trk", "baseline", "seq", 2)
+    time_path = vf.vot_time_path(tmp_path, "trk", "baseline", "seq", 2)
     assert tpath == tmp_path / "trk" / "baseline" / "seq" / "seq_002.txt"
     assert time_path == tmp_path / "trk" / "baseline" / "seq" / "seq_002_time.value"
+    assert tpath == store.run_path(tmp_path.name, "trk", "seq", "baseline", 2)
+    assert time_path == store.run_path(tmp_path.name, "trk", "seq", "baseline", 2,
+                                       "_time.value")
     assert time_path.read_text() == "0.25\n0.01\n0.5\n\n"
     np.testing.assert_array_equal(vf.read_vot_times(time_path), [0.25, 0.01, 0.5, np.nan])
-    assert vf.write_vot_result(tmp_path, "t", "e", "s", traj)[1] is None
+    store.write_run(tmp_path.name, "t", "s", "e", 1, {"": vf.format_vot_trajectory(traj)})
+    assert vf.vot_trajectory_path(tmp_path, "t", "e", "s").is_file()
+    assert not vf.vot_time_path(tmp_path, "t", "e", "s").exists()
     with pytest.raises(ValueError, match="3 times for 4 frames"):
-        vf.write_vot_result(tmp_path, "t", "e", "s", traj, times[:3])
+        vf.format_vot_times(times[:3], frames=len(traj))
     time_path.write_text("0.1\nfast\n")
     with pytest.raises(ValueError, match="line 2"):
         vf.read_vot_times(time_path)

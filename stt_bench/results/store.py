@@ -7,6 +7,10 @@ Layout (the one pysot-toolkit reads)::
     <results>/<dataset>/<tracker>/<sequence>.error.txt  traceback when the tracker raised
     <results>/<dataset>/<tracker>/run.json              the manifest of the last run
 
+and for any other experiment (TRE, SRE, VOT supervised; vot-toolkit's layout, :func:`run_file`)::
+
+    <results>/<dataset>/<tracker>/<experiment>/<sequence>/<sequence>_<NNN><suffix>.txt
+
 A sequence is complete when its box file exists: the time file is written first and the box
 file last, each by temp file + rename, so an interrupted run never leaves a half file behind.
 """
@@ -26,14 +30,12 @@ import numpy as np
 from stt_bench.errors import ResultFileError, ResultsLocked
 from stt_bench.results.parser import read_result_text
 
-__all__ = ["ResultFileError", "ResultStore", "ResultsLocked", "RunLock", "atomic_write_text", "format_boxes", "format_times"]
+__all__ = ["ResultFileError", "ResultStore", "ResultsLocked", "RunLock", "atomic_write_text",
+           "format_boxes", "format_times", "run_file"]
 
 
-_UMASK = os.umask(0)
-
-
+_UMASK = os.umask(0)  # the process umask can only be read by setting it: set it back at once
 os.umask(_UMASK)
-
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -114,6 +116,19 @@ class RunLock:
             self._fh = None
 
 
+def _file(stem: str, suffix: str) -> str:
+    """``<stem><suffix>.txt``; vot-toolkit's ``.value`` files keep their own ending."""
+    return f"{stem}{suffix}" if suffix.endswith(".value") else f"{stem}{suffix}.txt"
+
+
+def run_file(sequence: str, index: int = 1, suffix: str = "") -> Path:
+    """``<seq>/<seq>_<index:03d><suffix>.txt`` (``.value`` files: no ``.txt``), the place of a
+    run's file in vot-toolkit's layout, relative to its experiment folder. The one rule for
+    every layout that numbers its runs: :meth:`ResultStore.run_path` and the vot-toolkit
+    workspace paths of :mod:`stt_bench.results.vot_files` both build on it."""
+    return Path(sequence) / _file(f"{sequence}_{index:03d}", suffix)
+
+
 @dataclass(frozen=True)
 class ResultStore:
     """Paths of the results of one results folder (``--results``)."""
@@ -122,15 +137,6 @@ class ResultStore:
 
     def tracker_dir(self, dataset: str, tracker: str) -> Path:
         return Path(self.root) / dataset / tracker
-
-    def boxes_path(self, dataset: str, tracker: str, sequence: str) -> Path:
-        return self.tracker_dir(dataset, tracker) / f"{sequence}.txt"
-
-    def times_path(self, dataset: str, tracker: str, sequence: str) -> Path:
-        return self.tracker_dir(dataset, tracker) / f"{sequence}_time.txt"
-
-    def error_path(self, dataset: str, tracker: str, sequence: str) -> Path:
-        return self.tracker_dir(dataset, tracker) / f"{sequence}.error.txt"
 
     def manifest_path(self, dataset: str, tracker: str, experiment: str = "") -> Path:
         """``run.json`` of an experiment's results ("" = OPE's, beside its files)."""
@@ -144,14 +150,14 @@ class ResultStore:
         """A file of run ``index`` of ``sequence``.
 
         OPE (``experiment`` ""): ``<tracker>/<seq><suffix>.txt`` as always (pysot-toolkit
-        reads it). Other experiments: ``<tracker>/<experiment>/<seq>/<seq>_<index:03d>
-        <suffix>.txt``, the vot-toolkit layout.
+        reads it; ``_time`` its times, ``.error`` its traceback). Other experiments:
+        ``<tracker>/<experiment>/<seq>/<seq>_<index:03d><suffix>.txt``, the vot-toolkit
+        layout (:func:`run_file`).
         """
         base = self.tracker_dir(dataset, tracker)
-        ext = "" if suffix.endswith(".value") else ".txt"  # vot-toolkit's _time.value
         if not experiment:
-            return base / f"{sequence}{suffix}{ext}"
-        return base / experiment / sequence / f"{sequence}_{index:03d}{suffix}{ext}"
+            return base / _file(sequence, suffix)
+        return base / experiment / run_file(sequence, index, suffix)
 
     def run_complete(self, dataset: str, tracker: str, sequence: str, experiment: str = "",
                      index: int = 1) -> bool:
@@ -180,24 +186,20 @@ class ResultStore:
             self.run_path(dataset, tracker, sequence, experiment, index, suffix).unlink(
                 missing_ok=True)
 
-    def is_complete(self, dataset: str, tracker: str, sequence: str) -> bool:
-        return self.boxes_path(dataset, tracker, sequence).is_file()
+    # --- OPE shorthands that only tests still call (tests/test_report_tables.py,
+    # test_report_plots.py, test_paired_seeds.py); the run methods above are the real ones
+
+    def boxes_path(self, dataset: str, tracker: str, sequence: str) -> Path:
+        return self.run_path(dataset, tracker, sequence)
 
     def write_sequence(self, dataset: str, tracker: str, sequence: str,
                        boxes: np.ndarray, times: np.ndarray) -> None:
-        """Store one finished sequence: times first, boxes last (boxes = complete)."""
-        self.error_path(dataset, tracker, sequence).unlink(missing_ok=True)
-        atomic_write_text(self.times_path(dataset, tracker, sequence), format_times(times))
-        atomic_write_text(self.boxes_path(dataset, tracker, sequence), format_boxes(boxes))
+        """Store one finished OPE sequence (:meth:`write_run`: times first, boxes last)."""
+        self.write_run(dataset, tracker, sequence, "", 1,
+                       {"_time": format_times(times), "": format_boxes(boxes)})
 
     def write_error(self, dataset: str, tracker: str, sequence: str, text: str) -> None:
-        atomic_write_text(self.error_path(dataset, tracker, sequence), text)
-
-    def clear_sequence(self, dataset: str, tracker: str, sequence: str) -> None:
-        for p in (self.boxes_path(dataset, tracker, sequence),
-                  self.times_path(dataset, tracker, sequence),
-                  self.error_path(dataset, tracker, sequence)):
-            p.unlink(missing_ok=True)
+        self.write_run_error(dataset, tracker, sequence, "", 1, text)
 
     def trackers(self, dataset: str) -> list[str]:
         """Tracker folders present for ``dataset`` (sorted)."""

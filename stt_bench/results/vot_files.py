@@ -1,5 +1,10 @@
 """vot-toolkit's trajectory model and file format: ``1`` / ``2`` / ``0`` codes and regions,
-per-frame ``_time.value`` files, and their paths."""
+per-frame ``_time.value`` files, and their paths in a vot-toolkit workspace.
+
+A run is written the one way every run is: ``ResultStore.write_run`` with the files
+:func:`format_vot_trajectory` and :func:`format_vot_times` give (what the VOT supervised
+experiment's runs return).
+"""
 
 from __future__ import annotations
 
@@ -13,9 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from stt_bench.boxes import polygon_to_box
-from stt_bench.results.store import ResultFileError, atomic_write_text
+from stt_bench.results.store import ResultFileError, atomic_write_text, run_file
 
-__all__ = ["REGION", "as_trajectory", "Entry", "TrajectoryCodes", "TrajectoryLike", "VotTrajectory", "format_vot_times", "format_vot_trajectory", "read_vot_times", "read_vot_trajectory", "vot_time_path", "vot_trajectory_path", "write_vot_result", "write_vot_times", "write_vot_trajectory"]
+__all__ = ["REGION", "Entry", "TrajectoryCodes", "TrajectoryLike", "VotTrajectory", "as_trajectory",
+           "format_vot_times", "format_vot_trajectory", "read_vot_times", "read_vot_trajectory",
+           "vot_time_path", "vot_trajectory_path", "write_vot_trajectory"]
 
 
 #: Code in :attr:`VotTrajectory.codes` for a frame that holds a region.
@@ -105,14 +112,16 @@ def as_trajectory(trajectory: TrajectoryLike) -> VotTrajectory:
 
 def vot_trajectory_path(root: str | os.PathLike, tracker: str, experiment: str, sequence: str,
                         repetition: int = 1) -> Path:
-    """``root/<tracker>/<experiment>/<sequence>/<sequence>_<rep:03d>.txt``."""
-    return Path(root) / tracker / experiment / sequence / f"{sequence}_{repetition:03d}.txt"
+    """``root/<tracker>/<experiment>/<sequence>/<sequence>_<rep:03d>.txt``: vot-toolkit's
+    workspace layout, which has no dataset level (``ResultStore(root.parent).run_path(
+    root.name, ...)`` is the same file)."""
+    return Path(root) / tracker / experiment / run_file(sequence, repetition)
 
 
 def vot_time_path(root: str | os.PathLike, tracker: str, experiment: str, sequence: str,
                   repetition: int = 1) -> Path:
     """``root/<tracker>/<experiment>/<sequence>/<sequence>_<rep:03d>_time.value``."""
-    return Path(root) / tracker / experiment / sequence / f"{sequence}_{repetition:03d}_time.value"
+    return Path(root) / tracker / experiment / run_file(sequence, repetition, "_time.value")
 
 
 def _format_value(v: float) -> str:
@@ -189,15 +198,14 @@ def read_vot_trajectory(path: str | os.PathLike) -> VotTrajectory:
     return VotTrajectory(np.array(codes, dtype=np.int8), np.array(boxes).reshape(-1, 4))
 
 
-def format_vot_times(times: Sequence[float | None] | np.ndarray) -> str:
-    """Per-frame seconds, one per line, an empty line for None/NaN (``_time.value``)."""
+def format_vot_times(times: Sequence[float | None] | np.ndarray,
+                     frames: int | None = None) -> str:
+    """Per-frame seconds, one per line, an empty line for None/NaN (``_time.value``);
+    ``frames``: the length of the run's trajectory, which the times must match."""
+    if frames is not None and len(times) != frames:
+        raise ValueError(f"{len(times)} times for {frames} frames")
     lines = ["" if t is None or math.isnan(float(t)) else str(float(t)) for t in times]
     return "".join(line + "\n" for line in lines)
-
-
-def write_vot_times(path: str | os.PathLike, times: Sequence[float | None] | np.ndarray) -> None:
-    """Per-frame times in seconds, one per line, an empty line for None/NaN (atomically)."""
-    atomic_write_text(Path(path), format_vot_times(times))
 
 
 def read_vot_times(path: str | os.PathLike) -> np.ndarray:
@@ -213,20 +221,3 @@ def read_vot_times(path: str | os.PathLike) -> np.ndarray:
             raise ResultFileError(f"{path}: line {lineno}: {line!r} is not a finite number, "
                                   "expected a time in seconds or an empty line") from None
     return np.array(out, dtype=np.float64)
-
-
-def write_vot_result(root: str | os.PathLike, tracker: str, experiment: str, sequence: str,
-                     trajectory: TrajectoryLike,
-                     times: Sequence[float | None] | np.ndarray | None = None,
-                     repetition: int = 1) -> tuple[Path, Path | None]:
-    """Write a run (and its times) where vot-toolkit looks for it; returns both paths."""
-    traj = as_trajectory(trajectory)
-    tpath = vot_trajectory_path(root, tracker, experiment, sequence, repetition)
-    write_vot_trajectory(tpath, traj)
-    if times is None:
-        return tpath, None
-    if len(times) != len(traj):
-        raise ValueError(f"{len(times)} times for {len(traj)} frames")
-    time_path = vot_time_path(root, tracker, experiment, sequence, repetition)
-    write_vot_times(time_path, times)
-    return tpath, time_path
