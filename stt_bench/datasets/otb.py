@@ -206,59 +206,118 @@ def _make_sequence(folder: Path, gt: Path, suffix: str, entry: Otb100Entry | Non
                    cfg: _Cfg | None, file_attrs: tuple[str, ...],
                    frames_info: tuple[Path, list[tuple[int | None, str]]],
                    opts: _Options) -> Sequence:
+    """The sequence of one ground-truth file: its name, the frames of its rows, the OPE
+    segment (Tiger1), attributes, per-frame labels and the image size."""
     boxes = parse_ground_truth(gt)
     n = len(boxes)
-    frame_dir, frames = frames_info
-    start_frame = 1
-    source = ""
+    frame_dir = frames_info[0]
     if entry is not None:
         name, aliases = entry.name, entry.aliases
-        start_frame, source = entry.start, _TABLE_SOURCE
-        selected = _select_range(frame_dir, frames, entry.start, entry.end, source) \
-            if frames else []
     else:
         name = f"{folder.name}-{suffix}" if suffix else folder.name
         aliases = _target_aliases(folder.name, suffix) if suffix else ()
-        if cfg is not None and cfg.start is not None:
-            start_frame, source = cfg.start, str(folder / "cfg.json")
-            selected = _select_range(frame_dir, frames, cfg.start, cfg.end, source) \
-                if frames else []
-        else:
-            selected = [p for _, p in frames]
-    video = None if frames else find_video(folder)
-    if video is not None:  # a video file instead of an image folder: frames by index
-        last = entry.end if entry is not None else (cfg.end if cfg is not None and source
-                                                    else None)
-        selected = video_frames_for(video, gt, n, start_frame, last, source)
-    if selected and len(selected) < n:
-        where = f" in the range {source} gives" if source else ""
-        raise DatasetError(f"{gt}:{len(selected) + 1}: ground-truth row {len(selected) + 1} has "
-                           f"no image: {frame_dir} holds {len(selected)} images{where} for "
-                           f"{n} rows; expected one image per row")
-    if len(selected) > n:
-        dataset_warning(f"{name}: {frame_dir} holds {len(selected)} images for {n} ground-truth "
-                        f"rows; using the first {n}")
-        selected = selected[:n]
+    sel = _select_frames(folder, gt, n, entry, cfg, frames_info)
+    _match_rows(sel, gt, name, n, frame_dir)
     meta: dict[str, object] = {"layout": opts.layout, "folder": str(folder), "gt_file": str(gt),
                                "origin": 1, "otb100": entry is not None}
-    if video is not None:
-        meta["video"] = str(video)
+    if sel.video is not None:
+        meta["video"] = str(sel.video)
     init_omit: tuple[tuple[int, int], ...] = ()
     if entry is not None:
-        skip = entry.ope_start - entry.start
-        if skip > 0 and n > skip:
-            # Tiger1: frames 1-5 are never a start (initOmit), so OPE begins at frame 6.
-            boxes = boxes[skip:]
-            selected = selected[skip:]
-            start_frame = entry.ope_start
-            meta["ope_trimmed_frames"] = skip
-        m = len(boxes)
-        spans = []
-        for a, b in entry.init_omit:
-            ra, rb = max(a - start_frame + 1, 1), min(b - start_frame + 1, m)
-            if ra <= rb:
-                spans.append((ra, rb))
-        init_omit = tuple(spans)
+        boxes, init_omit = _ope_segment(entry, boxes, sel, meta)
+    attributes = _attributes(folder, entry, cfg, file_attrs, opts)
+    frame_attrs: dict[str, np.ndarray] = {}
+    fa_path = folder / FRAME_ATTRIBUTES_FILE
+    if fa_path.is_file():
+        frame_attrs = _read_frame_attributes(fa_path, len(boxes))
+    if isinstance(sel.frames, VideoFrames):
+        paths: list[Path] | VideoFrames = sel.frames
+        size = sel.frames.size
+    else:
+        paths = [frame_dir / f for f in sel.frames]
+        size = image_size(paths[0]) if paths else None
+    return Sequence(
+        name=name, frames=paths, ground_truth=boxes, attributes=tuple(attributes),
+        frame_attributes=frame_attrs, init_omit=init_omit, start_frame=sel.start_frame,
+        image_size=size, aliases=tuple(aliases), meta=meta,
+    )
+
+
+@dataclass
+class _Selection:
+    """The frames of a sequence's ground-truth rows, and what says where they start."""
+
+    frames: list[str] | VideoFrames  # image names in the frame folder, or a video's frames
+    start_frame: int = 1  # the image number of ground-truth row 1
+    source: str = ""  # what gave the range (the OTB-100 table, a cfg.json); "": no range
+    video: Path | None = None  # the video file the frames come from, if any
+
+
+def _select_frames(folder: Path, gt: Path, n: int, entry: Otb100Entry | None,
+                   cfg: _Cfg | None,
+                   frames_info: tuple[Path, list[tuple[int | None, str]]]) -> _Selection:
+    """The frames of the ``n`` rows of ``gt``: the range the OTB-100 table or a cfg.json
+    gives (David starts at image 300), else every image; a video file's frames when the
+    folder holds no images."""
+    frame_dir, frames = frames_info
+    if entry is not None:
+        sel = _Selection([], entry.start, _TABLE_SOURCE)
+        if frames:
+            sel.frames = _select_range(frame_dir, frames, entry.start, entry.end, sel.source)
+    elif cfg is not None and cfg.start is not None:
+        sel = _Selection([], cfg.start, str(folder / "cfg.json"))
+        if frames:
+            sel.frames = _select_range(frame_dir, frames, cfg.start, cfg.end, sel.source)
+    else:
+        sel = _Selection([p for _, p in frames])
+    sel.video = None if frames else find_video(folder)
+    if sel.video is not None:  # a video file instead of an image folder: frames by index
+        last = entry.end if entry is not None else (cfg.end if cfg is not None and sel.source
+                                                    else None)
+        sel.frames = video_frames_for(sel.video, gt, n, sel.start_frame, last, sel.source)
+    return sel
+
+
+def _match_rows(sel: _Selection, gt: Path, name: str, n: int, frame_dir: Path) -> None:
+    """One frame per ground-truth row: fewer frames is an error naming the first row
+    without one; more (Diving's folder) are cut to the rows, said once."""
+    count = len(sel.frames)
+    if sel.frames and count < n:
+        where = f" in the range {sel.source} gives" if sel.source else ""
+        raise DatasetError(f"{gt}:{count + 1}: ground-truth row {count + 1} has "
+                           f"no image: {frame_dir} holds {count} images{where} for "
+                           f"{n} rows; expected one image per row")
+    if count > n:
+        dataset_warning(f"{name}: {frame_dir} holds {count} images for {n} ground-truth "
+                        f"rows; using the first {n}")
+        sel.frames = sel.frames[:n]
+
+
+def _ope_segment(entry: Otb100Entry, boxes: np.ndarray, sel: _Selection,
+                 meta: dict[str, object]) -> tuple[np.ndarray, tuple[tuple[int, int], ...]]:
+    """An OTB-100 sequence's OPE rows and its initOmit spans (1-based rows of that segment):
+    Tiger1's frames 1-5 are never a start, so OPE begins at frame 6."""
+    n = len(boxes)
+    skip = entry.ope_start - entry.start
+    if skip > 0 and n > skip:
+        boxes = boxes[skip:]
+        sel.frames = sel.frames[skip:]
+        sel.start_frame = entry.ope_start
+        meta["ope_trimmed_frames"] = skip
+    m = len(boxes)
+    spans = []
+    for a, b in entry.init_omit:
+        ra, rb = max(a - sel.start_frame + 1, 1), min(b - sel.start_frame + 1, m)
+        if ra <= rb:
+            spans.append((ra, rb))
+    return boxes, tuple(spans)
+
+
+def _attributes(folder: Path, entry: Otb100Entry | None, cfg: _Cfg | None,
+                file_attrs: tuple[str, ...], opts: _Options) -> tuple[str, ...]:
+    """The table's attributes, else cfg.json's, else attrs.txt's; checked against the
+    layout's codes (STT's 8) when it has a vocabulary."""
+    if entry is not None:
         attributes = entry.attributes
     elif cfg is not None and cfg.attributes:
         attributes = cfg.attributes
@@ -269,21 +328,7 @@ def _make_sequence(folder: Path, gt: Path, suffix: str, entry: Otb100Entry | Non
         if bad:
             raise DatasetError(f"{folder / 'cfg.json'}: unknown attribute {bad[0]!r}; expected "
                                f"codes from {', '.join(sorted(opts.attribute_vocabulary))}")
-    frame_attrs: dict[str, np.ndarray] = {}
-    fa_path = folder / FRAME_ATTRIBUTES_FILE
-    if fa_path.is_file():
-        frame_attrs = _read_frame_attributes(fa_path, len(boxes))
-    if isinstance(selected, VideoFrames):
-        paths: list[Path] | VideoFrames = selected
-        size = selected.size
-    else:
-        paths = [frame_dir / n for n in selected]
-        size = image_size(paths[0]) if paths else None
-    return Sequence(
-        name=name, frames=paths, ground_truth=boxes, attributes=tuple(attributes),
-        frame_attributes=frame_attrs, init_omit=init_omit, start_frame=start_frame,
-        image_size=size, aliases=tuple(aliases), meta=meta,
-    )
+    return attributes
 
 
 # --- datasets ----------------------------------------------------------------------------

@@ -271,8 +271,45 @@ def evaluate_tracker(index: DatasetIndex, tname: str,
                      notes: list[str] | None = None) -> TrackerEvaluation:
     """One tracker's curves and scores (see :func:`evaluate` for ``per_seq``); a sequence
     that is not in the dataset is named in ``notes`` and ignored."""
-    p, dataset, names, pos, gts = index.preset, index.dataset, index.names, index.pos, index.gts
-    thr, pthr = index.threshold, index.pthr
+    dataset, names = index.dataset, index.names
+    chosen = _chosen_runs(index, tname, per_seq, notes)
+    rows = sorted(chosen)
+    t_failed = sorted({dataset.resolve(f) or f for f in failed} - {names[i] for i in rows})
+    missing = [names[i] for i in range(len(names))
+               if i not in chosen and names[i] not in t_failed]
+    segments = _segments(index, tname, rows, chosen)
+    curves = _sequence_curves(index, tname, segments, len(rows))
+    t_seqs = [names[i] for i in rows]
+    local = {g: i for i, g in enumerate(rows)}
+    all_rows = np.arange(len(rows))
+
+    def pick(group: list[int]) -> np.ndarray:
+        return np.array([local[g] for g in group if g in local], dtype=np.intp)
+
+    agg = (t_seqs, curves.success, curves.precision, curves.norm_precision,
+           curves.precision_at, curves.op_at)
+    seq_fps = {(dataset.resolve(s) or s): float(v) for s, v in (fps or {}).items()}
+    fvals = np.array([seq_fps.get(s, math.nan) for s in t_seqs], dtype=np.float64)
+    fvals = fvals[np.isfinite(fvals)]
+    return TrackerEvaluation(
+        name=tname, sequences=t_seqs, success=curves.success, precision=curves.precision,
+        norm_precision=curves.norm_precision, precision_at=curves.precision_at,
+        op_at=curves.op_at, n_frames=curves.lengths,
+        overall=_aggregate(*agg, all_rows),
+        attributes={a: _aggregate(*agg, pick(r)) for a, r in index.attr_rows.items()},
+        subsets={k: _aggregate(*agg, pick(r)) for k, r in index.subset_rows.items()},
+        missing=missing, failed=t_failed, padded=segments.padded, sequence_fps=seq_fps,
+        invalid_boxes=curves.invalid_boxes,
+        fps=float(fvals.mean()) if fvals.size else math.nan,
+    )
+
+
+def _chosen_runs(index: DatasetIndex, tname: str,
+                 per_seq: Mapping[str, np.ndarray | list[tuple[int, np.ndarray]]],
+                 notes: list[str] | None) -> dict[int, list[tuple[int, np.ndarray]]]:
+    """The runs of each dataset sequence the tracker has results for, by dataset row: names
+    and aliases resolved, sequences the dataset does not hold named in ``notes``."""
+    dataset, pos = index.dataset, index.pos
     chosen: dict[int, list[tuple[int, np.ndarray]]] = {}
     for sname, arr in per_seq.items():
         canonical = sname if sname in pos else dataset.resolve(sname)
@@ -282,14 +319,27 @@ def evaluate_tracker(index: DatasetIndex, tname: str,
                              f"{dataset.name!r}; ignored")
             continue
         chosen[pos[canonical]] = _as_runs(arr)
-    rows = sorted(chosen)
-    t_failed = sorted({dataset.resolve(f) or f for f in failed} - {names[i] for i in rows})
-    missing = [names[i] for i in range(len(names))
-               if i not in chosen and names[i] not in t_failed]
-    padded: dict[str, int] = {}
-    # One segment per run: TRE / SRE runs start later or from another box, and their
-    # counts are pooled per sequence (divided by the pooled frame count), as OTB does.
-    preds, seg_gts, seg_row, own_rows = [], [], [], []
+    return chosen
+
+
+@dataclass
+class _Segments:
+    """One segment per run, each as long as the ground truth from its start on: TRE / SRE
+    runs start later or from another box, and their counts are pooled per sequence."""
+
+    preds: list[np.ndarray]  # the run's boxes, padded to its ground truth
+    gts: list[np.ndarray]  # the ground truth from the run's start on
+    owner: list[int]  # the row of the tracker's sequence each segment belongs to
+    own_rows: list[int]  # rows the tracker gave (before padding)
+    padded: dict[str, int]  # sequence -> rows added to its short results
+
+
+def _segments(index: DatasetIndex, tname: str, rows: list[int],
+              chosen: dict[int, list[tuple[int, np.ndarray]]]) -> _Segments:
+    """Every run as a segment; a short run is padded by the preset's rule (and said, with a
+    :class:`PaddingWarning`), a run longer than its ground truth is a ValueError."""
+    p, names, gts = index.preset, index.names, index.gts
+    out = _Segments([], [], [], [], {})
     for local_row, i in enumerate(rows):
         for start, pr in chosen[i]:
             n_gt = len(gts[i]) - start
@@ -299,83 +349,82 @@ def evaluate_tracker(index: DatasetIndex, tname: str,
             if len(pr) > n_gt:
                 raise ValueError(f"{tname}/{names[i]}: {len(pr)} result rows but the ground "
                                  f"truth has {n_gt}; a result may not be longer")
-            own_rows.append(len(pr))
+            out.own_rows.append(len(pr))
             if len(pr) < n_gt:
                 fill = np.nan if p.pad == "nan" else 0.0
                 short = len(pr)
                 pr = np.vstack([pr, np.full((n_gt - short, 4), fill)])
-                padded[names[i]] = padded.get(names[i], 0) + n_gt - short
+                out.padded[names[i]] = out.padded.get(names[i], 0) + n_gt - short
                 # the short result is recorded in ``padded`` (the report names the
-                # file); the warning has its own type so callers can tell it apart
+                # file); the warning has its own type so callers can tell it apart.
+                # stacklevel 4: the caller of evaluate_tracker's caller, as before the split
                 warnings.warn(f"{tname}/{names[i]}: result has {short} rows, ground "
                               f"truth {n_gt}; {padding_rule(p, n_gt - short)}",
-                              PaddingWarning, stacklevel=3)
-            preds.append(pr)
-            seg_gts.append(gts[i][start:])
-            seg_row.append(local_row)
-    s_count = len(rows)
-    n_seg = len(preds)
-    if n_seg:
-        seg_len = np.array([len(g) for g in seg_gts], dtype=np.intp)
-        pred = np.concatenate(preds)
-        gt = np.concatenate(seg_gts)
-        starts = np.concatenate([[0], np.cumsum(seg_len)[:-1]]).astype(np.intp)
-        seg = np.repeat(np.arange(n_seg), seg_len)
-        # the tracker's own invalid boxes (NaN, w or h <= 0), before any repair; frame 1 is
-        # the initial box and padding rows are the evaluator's, so neither counts
-        frame_no = np.arange(len(pred)) - np.repeat(starts, seg_len)
-        own = (frame_no >= 1) & (frame_no < np.repeat(np.asarray(own_rows), seg_len))
-        invalid_boxes = int((invalid(pred) & own).sum())
-        prepared = prepare_boxes(pred, gt, p, starts=starts, label=tname)
-        iou, cle, ncle = frame_errors(prepared, gt, p)
-        owner = np.asarray(seg_row, dtype=np.intp)
-        # OPE has one segment per sequence (owner is 0..S-1): no pooling needed
-        one_each = n_seg == s_count
+                              PaddingWarning, stacklevel=4)
+            out.preds.append(pr)
+            out.gts.append(gts[i][start:])
+            out.owner.append(local_row)
+    return out
 
-        def pooled(counts: np.ndarray, _owner: np.ndarray = owner,
-                   _n: int = s_count) -> np.ndarray:
-            if one_each:
-                return counts.astype(np.float64)
-            out = np.zeros((_n, *counts.shape[1:]))
-            np.add.at(out, _owner, counts)
-            return out
 
-        lengths = np.bincount(owner, weights=seg_len, minlength=s_count).astype(np.intp)
-        denom = np.maximum(lengths, 1)[:, None].astype(np.float64)
-        succ = pooled(count_greater(iou, seg, n_seg, p.success_thresholds)) / denom
-        prec = pooled(count_leq(cle, seg, n_seg, pthr)) / denom
-        norm = pooled(count_leq(ncle, seg, n_seg, NORM_THRESHOLDS)) / denom
-        hits = np.bincount(seg, weights=(cle <= thr), minlength=n_seg)
-        prec_at = pooled(hits) / denom[:, 0]
-        op_at = pooled(count_greater(iou, seg, n_seg, OP_THRESHOLDS)) / denom
-    else:
-        invalid_boxes = 0
-        lengths = np.zeros(0, dtype=np.intp)
-        succ = np.zeros((0, p.success_thresholds.size))
-        prec = np.zeros((0, pthr.size))
-        norm = np.zeros((0, NORM_THRESHOLDS.size))
-        prec_at = np.zeros(0)
-        op_at = np.zeros((0, OP_THRESHOLDS.size))
-    t_seqs = [names[i] for i in rows]
-    local = {g: i for i, g in enumerate(rows)}
-    all_rows = np.arange(s_count)
+@dataclass
+class _Curves:
+    """Per-sequence curves of one tracker (rows: its sequences), counts pooled over runs."""
 
-    def pick(group: list[int]) -> np.ndarray:
-        return np.array([local[g] for g in group if g in local], dtype=np.intp)
+    success: np.ndarray
+    precision: np.ndarray
+    norm_precision: np.ndarray
+    precision_at: np.ndarray
+    op_at: np.ndarray
+    lengths: np.ndarray  # frames per sequence, over all its runs
+    invalid_boxes: int
 
-    agg = (t_seqs, succ, prec, norm, prec_at, op_at)
-    seq_fps = {(dataset.resolve(s) or s): float(v) for s, v in (fps or {}).items()}
-    fvals = np.array([seq_fps.get(s, math.nan) for s in t_seqs], dtype=np.float64)
-    fvals = fvals[np.isfinite(fvals)]
-    return TrackerEvaluation(
-        name=tname, sequences=t_seqs, success=succ, precision=prec, norm_precision=norm,
-        precision_at=prec_at, op_at=op_at, n_frames=lengths,
-        overall=_aggregate(*agg, all_rows),
-        attributes={a: _aggregate(*agg, pick(r)) for a, r in index.attr_rows.items()},
-        subsets={k: _aggregate(*agg, pick(r)) for k, r in index.subset_rows.items()},
-        missing=missing, failed=t_failed, padded=padded, sequence_fps=seq_fps,
-        invalid_boxes=invalid_boxes,
-        fps=float(fvals.mean()) if fvals.size else math.nan,
+
+def _sequence_curves(index: DatasetIndex, tname: str, segments: _Segments,
+                     s_count: int) -> _Curves:
+    """All segments scored in one vectorised pass (boxes prepared by the preset), their
+    counts pooled per sequence and divided by the pooled frame count, as OTB does."""
+    p, thr, pthr = index.preset, index.threshold, index.pthr
+    n_seg = len(segments.preds)
+    if not n_seg:
+        return _Curves(success=np.zeros((0, p.success_thresholds.size)),
+                       precision=np.zeros((0, pthr.size)),
+                       norm_precision=np.zeros((0, NORM_THRESHOLDS.size)),
+                       precision_at=np.zeros(0), op_at=np.zeros((0, OP_THRESHOLDS.size)),
+                       lengths=np.zeros(0, dtype=np.intp), invalid_boxes=0)
+    seg_len = np.array([len(g) for g in segments.gts], dtype=np.intp)
+    pred = np.concatenate(segments.preds)
+    gt = np.concatenate(segments.gts)
+    starts = np.concatenate([[0], np.cumsum(seg_len)[:-1]]).astype(np.intp)
+    seg = np.repeat(np.arange(n_seg), seg_len)
+    # the tracker's own invalid boxes (NaN, w or h <= 0), before any repair; frame 1 is
+    # the initial box and padding rows are the evaluator's, so neither counts
+    frame_no = np.arange(len(pred)) - np.repeat(starts, seg_len)
+    own = (frame_no >= 1) & (frame_no < np.repeat(np.asarray(segments.own_rows), seg_len))
+    invalid_boxes = int((invalid(pred) & own).sum())
+    prepared = prepare_boxes(pred, gt, p, starts=starts, label=tname)
+    iou, cle, ncle = frame_errors(prepared, gt, p)
+    owner = np.asarray(segments.owner, dtype=np.intp)
+    # OPE has one segment per sequence (owner is 0..S-1): no pooling needed
+    one_each = n_seg == s_count
+
+    def pooled(counts: np.ndarray) -> np.ndarray:
+        if one_each:
+            return counts.astype(np.float64)
+        out = np.zeros((s_count, *counts.shape[1:]))
+        np.add.at(out, owner, counts)
+        return out
+
+    lengths = np.bincount(owner, weights=seg_len, minlength=s_count).astype(np.intp)
+    denom = np.maximum(lengths, 1)[:, None].astype(np.float64)
+    hits = np.bincount(seg, weights=(cle <= thr), minlength=n_seg)
+    return _Curves(
+        success=pooled(count_greater(iou, seg, n_seg, p.success_thresholds)) / denom,
+        precision=pooled(count_leq(cle, seg, n_seg, pthr)) / denom,
+        norm_precision=pooled(count_leq(ncle, seg, n_seg, NORM_THRESHOLDS)) / denom,
+        precision_at=pooled(hits) / denom[:, 0],
+        op_at=pooled(count_greater(iou, seg, n_seg, OP_THRESHOLDS)) / denom,
+        lengths=lengths, invalid_boxes=invalid_boxes,
     )
 
 
