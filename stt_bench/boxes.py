@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["as_boxes", "center_error", "centers", "initial_box", "invalid", "iou",
-           "polygon_to_box"]
+           "polygon_to_box", "valid_box"]
 
 
 def as_boxes(boxes: np.ndarray | list) -> np.ndarray:
@@ -25,13 +25,29 @@ def invalid(boxes: np.ndarray) -> np.ndarray:
         return ~np.isfinite(b).all(axis=1) | (b[:, 2] <= 0) | (b[:, 3] <= 0)
 
 
+def valid_box(box: object) -> bool:
+    """Whether ``box`` is one box: four finite numbers [x, y, w, h] with w > 0 and h > 0.
+
+    The rule of :func:`invalid`, for a single box; anything that is not four numbers (a
+    string, None, a ragged list) is no box rather than an error.
+    """
+    try:
+        arr = np.asarray(box, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        return False
+    return arr.shape == (4,) and bool(np.isfinite(arr).all() and arr[2] > 0 and arr[3] > 0)
+
+
 def initial_box(box: np.ndarray | list, tracker: str) -> np.ndarray:
     """The first frame's box as a float64 [x, y, w, h], or a ValueError naming ``tracker``."""
-    box = np.asarray(box, dtype=np.float64).reshape(-1)
-    if box.shape != (4,) or not np.all(np.isfinite(box)) or box[2] <= 0 or box[3] <= 0:
+    if not valid_box(box):
+        try:
+            shown = np.asarray(box, dtype=np.float64).reshape(-1).tolist()
+        except (TypeError, ValueError):
+            shown = box
         raise ValueError(f"{tracker}: expected an initial box [x, y, w, h] with w, h > 0, "
-                         f"got {box.tolist()}")
-    return box
+                         f"got {shown}")
+    return np.asarray(box, dtype=np.float64).reshape(-1)
 
 
 def iou(a: np.ndarray, b: np.ndarray, form: str = "continuous") -> np.ndarray:

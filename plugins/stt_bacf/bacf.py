@@ -68,8 +68,7 @@ import numpy as np
 from stt_dsst.dsst import as_unit, frame_sampler
 from stt_dsst.features import Sampler, fhog, gaussian_label, hann, rfft2
 
-from stt_bench.boxes import initial_box
-from stt_bench.contract.tracker import Tracker
+from stt_bench.contract import Tracker, initial_box
 
 __all__ = ["BACFParams", "BACFTracker", "admm_filter", "half_spectrum_weights", "newton_peak"]
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import stt_bench
 from stt_bacf import __version__
 from stt_bacf.bacf import BACFTracker
-from stt_bench.contract.tracker import TrackerSpec
+from stt_bench.contract import TrackerSpec
 
 
 @stt_bench.hookimpl

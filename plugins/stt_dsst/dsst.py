@@ -26,8 +26,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from stt_bench.boxes import initial_box
-from stt_bench.contract.tracker import Tracker
+from stt_bench.contract import Tracker, initial_box
 from stt_dsst.features import Sampler, fhog, gaussian_label, grey_cells, hann, rfft2
 
 __all__ = ["DSSTParams", "DSSTTracker", "as_unit", "frame_sampler"]

@@ -25,7 +25,7 @@ import numpy as np
 from stt_dsst.dsst import DSSTTracker, _peak, as_unit
 from stt_dsst.features import Sampler, fhog, gaussian_label, grey_cells, hann, rfft2
 
-__all__ = ["FDSSTParams", "FDSSTTracker"]
+__all__ = ["FDSSTParams", "FDSSTTracker", "top_eigenvectors", "upsample_1d"]
 
 
 def _upsample_half_spectrum(half: np.ndarray, shape: tuple[int, int], out: tuple[int, int]
@@ -42,8 +42,9 @@ def _upsample_half_spectrum(half: np.ndarray, shape: tuple[int, int], out: tuple
     return np.fft.irfft2(padded, s=out) * (big_h * big_w / (h * w))
 
 
-def _upsample_1d(spectrum: np.ndarray, n_out: int) -> np.ndarray:
-    """The same for a real 1-D signal given by its full spectrum."""
+def upsample_1d(spectrum: np.ndarray, n_out: int) -> np.ndarray:
+    """Band-limited interpolation of a real 1-D signal given by its full spectrum (np.fft.fft
+    layout) to ``n_out`` samples; ECO's scale filter uses it too."""
     n = spectrum.shape[0]
     padded = np.zeros(n_out, np.complex128)
     pos = (n + 1) // 2
@@ -62,11 +63,12 @@ def _mm(a: np.ndarray, b: np.ndarray, flags: int = 0) -> np.ndarray:
                     1.0, None, 0.0, flags=flags)
 
 
-def _top_eigenvectors(sym: np.ndarray, k: int) -> np.ndarray:
+def top_eigenvectors(sym: np.ndarray, k: int) -> np.ndarray:
     """The k leading eigenvectors (columns) of a symmetric matrix.
 
     cv2.eigen (Jacobi, single-threaded) rather than LAPACK: on a loaded 2-core machine the
     threaded OpenBLAS eigh / qr of these tiny matrices took 10-50 ms instead of 0.1 ms.
+    ECO-HC projects its features with it too.
     """
     _, _, vecs = cv2.eigen(np.ascontiguousarray(sym, dtype=np.float64))  # rows, descending
     return np.ascontiguousarray(vecs[:k].T, dtype=np.float32)
@@ -205,7 +207,7 @@ class FDSSTTracker(DSSTTracker):
             self.s_template = (1 - eta) * self.s_template + eta * s
         # translation: PCA of the template's channels (their covariance over the cells)
         cov = _mm(self.template, self.template, cv2.GEMM_2_T) / self.template.shape[1]
-        self.projection = _top_eigenvectors(cov, p.compressed_dim)
+        self.projection = top_eigenvectors(cov, p.compressed_dim)
         self.num = np.conj(self.yf)[None] * self._project(self.template)
         xf = self._project(x)
         den = (xf.real**2 + xf.imag**2).sum(axis=0)
@@ -241,7 +243,7 @@ class FDSSTTracker(DSSTTracker):
         p = self.params
         sf = self._scale_project(self._scale_features(frames, self.pos, self.scale))
         resp_f = (np.conj(self.s_num) * sf).sum(axis=0) / (self.s_den + p.lambda_)
-        resp = _upsample_1d(resp_f, p.number_of_interp_scales)
+        resp = upsample_1d(resp_f, p.number_of_interp_scales)
         best = int(np.argmax(resp))
         self.scale = float(np.clip(self.scale * self.interp_factors[best],
                                    self.min_scale, self.max_scale))

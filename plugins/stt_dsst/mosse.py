@@ -16,8 +16,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from stt_bench.boxes import initial_box
-from stt_bench.contract.tracker import Tracker
+from stt_bench.contract import Tracker, initial_box
 from stt_dsst.dsst import _peak, frame_sampler
 from stt_dsst.features import gaussian_label, hann
 

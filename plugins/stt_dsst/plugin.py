@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import stt_bench
-from stt_bench.contract.tracker import TrackerSpec
+from stt_bench.contract import TrackerSpec
 from stt_dsst import __version__
 from stt_dsst.dsst import DSSTTracker
 from stt_dsst.fdsst import FDSSTTracker

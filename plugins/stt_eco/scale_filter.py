@@ -1,6 +1,6 @@
 """ECO-HC's scale filter: the fDSST one-dimensional scale filter as the authors' ECO code runs it
 (init_scale_filter / scale_filter_track / scale_filter_update), written from that code with
-fDSST's Fourier interpolation helper (stt_dsst.fdsst._upsample_1d).
+fDSST's Fourier interpolation helper (stt_dsst.fdsst.upsample_1d).
 
 17 scales spread over the range of 33 (exponents k * 33 / 17 of 1.02), each a patch of the
 target's size times the scale, resized to the scale model (at most 512 pixels, at least 8 x 8)
@@ -19,7 +19,7 @@ from typing import Any
 import cv2
 import numpy as np
 from stt_dsst.dsst import as_unit
-from stt_dsst.fdsst import _upsample_1d
+from stt_dsst.fdsst import upsample_1d
 from stt_dsst.features import fhog, hann
 
 from stt_eco.features import RegionSampler
@@ -91,7 +91,7 @@ class ScaleFilter:
         p = self.params
         xsf = self._spectrum(self.basis, self._features(frame, pos, scale))
         resp_f = (self.sf_num * xsf).sum(axis=0) / (self.sf_den + p.scale_lambda)
-        resp = _upsample_1d(resp_f, p.number_of_interp_scales)
+        resp = upsample_1d(resp_f, p.number_of_interp_scales)
         best = int(np.argmax(resp))
         if not p.do_poly_interp:
             return float(self.interp_factors[best])

@@ -49,11 +49,10 @@ from typing import Any, Literal
 
 import numpy as np
 from stt_dsst.dsst import as_unit, frame_sampler
-from stt_dsst.fdsst import _top_eigenvectors
+from stt_dsst.fdsst import top_eigenvectors
 from stt_dsst.features import fhog, hann
 
-from stt_bench.boxes import initial_box
-from stt_bench.contract.tracker import Tracker
+from stt_bench.contract import Tracker, initial_box
 from stt_eco import fourier
 from stt_eco.features import RegionSampler, colour_block, is_grey, load_cn_table, normalise
 from stt_eco.optimize import (
@@ -366,7 +365,7 @@ class ECOTracker(Tracker):
         for x, b in zip(xl, self.blocks, strict=True):
             flat = x.reshape(b.dim, -1).astype(np.float64)
             flat = flat - flat.mean(axis=1, keepdims=True)
-            self.proj.append(_top_eigenvectors(np.einsum("dn,en->de", flat, flat), b.cdim))
+            self.proj.append(top_eigenvectors(np.einsum("dn,en->de", flat, flat), b.cdim))
         xlf_proj = project(xlf, self.proj)
         shapes = [(b.cdim, *g) for b, g in zip(self.blocks, self.geo.shapes, strict=True)]
         self.space = SampleSpace(p.n_samples, p.learning_rate, shapes)

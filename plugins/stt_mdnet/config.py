@@ -13,7 +13,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from stt_bench.contract.training import parse_seeds
+from stt_bench.contract import parse_seeds
 
 __all__ = ["PROFILES", "MDNetParams", "OursNoInstParams", "OursParams", "RTMDNetParams",
            "cpu_has_bf16"]

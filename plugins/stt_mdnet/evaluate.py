@@ -18,7 +18,7 @@ __all__ = ["otb_sequences", "run_frames", "sequence_auc"]
 def sequence_auc(pred: np.ndarray, gt: np.ndarray) -> float:
     """Success AUC of one sequence by the core evaluator's OTB rules (frame 1 forced,
     invalid boxes repaired, invalid ground truth counted as a miss)."""
-    from stt_bench.evaluation import sequence_curves
+    from stt_bench.contract import sequence_curves
 
     return float(sequence_curves(pred, gt, "otb")["success_auc"])
 
@@ -27,7 +27,7 @@ def otb_sequences(root: Path, max_frames: int | None = None
                   ) -> list[tuple[str, list[Path], np.ndarray]]:
     """(name, frame files, ground truth) of every sequence under an OTB-layout ``root``,
     read by the core loader (its errors name the file and line), cut to ``max_frames``."""
-    from stt_bench.datasets.otb import load_otb
+    from stt_bench.contract import load_otb
 
     out = []
     for seq in load_otb(root, name=root.name):
@@ -39,9 +39,8 @@ def otb_sequences(root: Path, max_frames: int | None = None
 def run_frames(tracker: Any, frames: list[Any], gt0: np.ndarray) -> tuple[np.ndarray, float,
                                                                           float]:
     """Run a tracker over frames (paths, video frames or RGB arrays) in the core's timed loop
-    (:func:`stt_bench.execution.loop.track_frames`): boxes, first-frame s, mean later s."""
-    from stt_bench.execution.loop import track_frames
-    from stt_bench.media.images import read_rgb
+    (:func:`stt_bench.contract.track_frames`): boxes, first-frame s, mean later s."""
+    from stt_bench.contract import read_rgb, track_frames
 
     # decoded lazily, outside the timed calls
     images = (f if isinstance(f, np.ndarray) else read_rgb(f) for f in frames)

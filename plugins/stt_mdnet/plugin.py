@@ -8,7 +8,7 @@ from __future__ import annotations
 from typing import Any
 
 import stt_bench
-from stt_bench.contract.tracker import Tracker, TrackerSpec
+from stt_bench.contract import Tracker, TrackerSpec
 from stt_mdnet.config import OursNoInstParams, OursParams, RTMDNetParams
 
 __all__ = ["stt_bench_trackers"]

@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 import torch
 
-from stt_bench.contract.tracker import Tracker
+from stt_bench.contract import Tracker
 from stt_mdnet.bbreg import BBoxRegressor
 from stt_mdnet.config import MDNetParams
 from stt_mdnet.losses import binary_loss, focal_loss

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from stt_bench.contract.training import command_line, parse_seeds, plot_log, write_rows
+from stt_bench.contract import command_line, parse_seeds, plot_log, write_rows
 from stt_mdnet.config import MDNetParams
 from stt_mdnet.losses import binary_loss, focal_loss, instance_loss
 from stt_mdnet.network import MDNet

@@ -7,7 +7,7 @@ import dataclasses
 import cv2
 
 import stt_bench
-from stt_bench.contract.tracker import TrackerSpec
+from stt_bench.contract import TrackerSpec
 from stt_opencv import __version__
 from stt_opencv.wrappers import BACKEND, TRACKER_CLASSES, ModelFileTracker
 

@@ -20,8 +20,7 @@ from typing import Any, ClassVar, Literal
 import cv2
 import numpy as np
 
-from stt_bench.boxes import initial_box
-from stt_bench.contract.tracker import Tracker
+from stt_bench.contract import Tracker, initial_box
 
 __all__ = ["AVAILABLE", "BACKEND", "ModelFileTracker", "OpenCVTracker", "TRACKER_CLASSES"]
 

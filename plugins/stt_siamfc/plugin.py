@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 import stt_bench
-from stt_bench.contract.tracker import Tracker, TrackerSpec
+from stt_bench.contract import Tracker, TrackerSpec
 from stt_siamfc import __version__
 from stt_siamfc.config import SiamFCParams
 

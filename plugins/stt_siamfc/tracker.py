@@ -34,8 +34,7 @@ import torch
 from stt_dsst.dsst import frame_sampler
 from stt_dsst.features import Sampler, hann
 
-from stt_bench.boxes import initial_box
-from stt_bench.contract.tracker import Tracker
+from stt_bench.contract import Tracker, initial_box
 from stt_siamfc.config import SiamFCParams
 from stt_siamfc.weights import build_network
 

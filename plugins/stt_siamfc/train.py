@@ -41,7 +41,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from stt_bench.contract.training import command_line, plot_log, write_rows
+from stt_bench.contract import command_line, plot_log, write_rows
 from stt_siamfc.config import SiamFCParams
 from stt_siamfc.tracker import SiamFCTracker, crop_square
 from stt_siamfc.weights import save_head
@@ -240,9 +240,7 @@ class _Trainer:
                     "pos_prob": float(prob[pos].mean()), "neg_prob": float(prob[~pos].mean())}
 
     def evaluate(self, root: Path, frames: int, weights: str) -> float:
-        from stt_bench.datasets.otb import load_otb
-        from stt_bench.evaluation import sequence_curves
-        from stt_bench.execution.loop import track_frames
+        from stt_bench.contract import load_otb, sequence_curves, track_frames
 
         aucs = []
         params = dataclasses.replace(self.p, weights=weights)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stt_bench.datasets.base import DatasetError
+from stt_bench.contract import DatasetError
 from stt_synth.presets import Preset, SequencePlan, get_preset
 from stt_synth.render import (
     ATTRIBUTE_NAMES,

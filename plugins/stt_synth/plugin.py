@@ -8,7 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import stt_bench
-from stt_bench.datasets.base import Dataset, DatasetSpec
+from stt_bench.contract import Dataset, DatasetSpec
 
 PRESET_NAMES = ("stt-synth", "stt-synth-full", "stt-stills")
 

@@ -21,7 +21,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from stt_bench.datasets.base import Dataset, DatasetError
+from stt_bench.contract import Dataset, DatasetError
 from stt_synth.store import (
     SequenceJob,
     cache_root,

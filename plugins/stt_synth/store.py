@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stt_bench.datasets.base import Dataset, DatasetError, Sequence
+from stt_bench.contract import Dataset, DatasetError, Sequence
 from stt_synth.render import encode_jpeg
 
 __all__ = [

@@ -51,12 +51,13 @@ from typing import Any, Literal, TypeVar
 
 import numpy as np
 
-from stt_bench.contract.tracker import Tracker, UpdateResult
-from stt_bench.trax.serve import (
+from stt_bench.contract import (
     PROP_BOX,
     PROP_CONFIDENCE,
     PROP_SEED,
     PROP_TIME,
+    Tracker,
+    UpdateResult,
     box_to_text,
     import_trax,
     region_to_box,

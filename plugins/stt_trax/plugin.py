@@ -8,8 +8,7 @@ from importlib.metadata import PackageNotFoundError, version
 from typing import Any
 
 import stt_bench
-from stt_bench.contract.tracker import TrackerSpec
-from stt_bench.trax.serve import TraxMissing, import_trax
+from stt_bench.contract import TrackerSpec, TraxMissing, import_trax
 from stt_trax import __version__
 from stt_trax.client import TraxParams, TraxTracker, command_problem
 from stt_trax.config import TraxEntry, load_entries, params_type

@@ -24,6 +24,7 @@ __all__ = [
     "TrackerSpec",
     "UpdateResult",
     "build_params",
+    "close_tracker",
     "describe_params",
     "params_to_dict",
 ]
@@ -37,14 +38,15 @@ class Tracker(ABC):
 
     Subclasses declare their parameters once, as a frozen dataclass in the class attribute
     ``Params``; the runner builds it from defaults plus ``--set`` overrides and passes it in.
-    Optional: ``close()`` (called after every run: release processes, devices) and a float
-    ``reported_time`` set after each ``init`` / ``update`` by a tracker whose time is measured
-    elsewhere (an external process); the timed loop then records it instead of its own clock.
     ``init`` may be called again on the same tracker (VOT's re-initialisation).
     """
 
     name: ClassVar[str] = "tracker"
     Params: ClassVar[type] = NoParams
+    #: Seconds of the last ``init`` / ``update`` as measured where the tracker really runs (an
+    #: external process: TraX's round trip); set after each call, and the timed loop records
+    #: it instead of its own clock, which would include the transfer. None: use the clock.
+    reported_time: float | None = None
 
     def __init__(self, params: Any | None = None, seed: int = 0) -> None:
         self.params = params if params is not None else self.Params()
@@ -58,8 +60,20 @@ class Tracker(ABC):
     def update(self, image: np.ndarray) -> UpdateResult:
         """Return the target's box on the next frame, optionally with a confidence."""
 
+    def close(self) -> None:  # noqa: B027 - optional: a no-op unless a tracker holds something
+        """Release what the tracker holds (processes, devices); called once after every run,
+        also after a failure. The default holds nothing."""
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.params!r})"
+
+
+def close_tracker(tracker: object) -> None:
+    """Call ``tracker.close()`` where it has one; None or an object without ``close`` is left
+    alone (the core also drives duck-typed trackers that are no :class:`Tracker`)."""
+    close = getattr(tracker, "close", None)
+    if callable(close):
+        close()
 
 
 @dataclass(frozen=True)

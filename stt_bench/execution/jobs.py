@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from stt_bench.boxes import invalid as invalid_boxes
-from stt_bench.contract.tracker import build_params
+from stt_bench.contract.tracker import build_params, close_tracker
 from stt_bench.datasets.base import Sequence
 from stt_bench.execution.threads import where_am_i
 from stt_bench.experiments.base import Experiment, RunPlan
@@ -104,9 +104,7 @@ def compute_job(registry: Registry, job: JobSpec,
         try:
             record = exp.execute(tracker, job.sequence, plan, on_frame=on_frame)
         finally:
-            close = getattr(tracker, "close", None)
-            if callable(close):  # trackers holding processes or devices release them
-                close()
+            close_tracker(tracker)  # trackers holding processes or devices release them
     except Exception as exc:  # noqa: BLE001 - one failing job must not end the run
         where = f" (run {plan.index}: {plan.label})" if plan.label else ""
         text = (f"tracker {job.tracker!r} failed on sequence {job.sequence.name!r}{where}\n"

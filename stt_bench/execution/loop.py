@@ -96,27 +96,32 @@ class TrackOutput:
     confidences: np.ndarray  # N (NaN where the tracker gave none)
 
 
-def as_box(result: Any, frame: int) -> tuple[np.ndarray, float]:
-    """(box, confidence) from what ``update`` returned on 0-based ``frame``; NaN confidence
-    where it gave none. A wrong shape is a TypeError naming the frame."""
+def as_box(result: Any, frame: int | None = None) -> tuple[np.ndarray, float]:
+    """(box, confidence) of what ``update`` returned: a box, or a box and a confidence.
+
+    The confidence is NaN where the tracker gave none. Anything else is a TypeError naming the
+    1-based frame when ``frame`` (0-based) is given; the one reading of every update result.
+    """
     confidence = float("nan")
     if isinstance(result, tuple) and len(result) == 2 and np.ndim(result[1]) == 0:
         result, confidence = result[0], float(result[1])
+    where = "" if frame is None else f" on frame {frame + 1}"
     try:
         box = np.asarray(result, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):  # a string, a ragged list, None ...
-        raise TypeError(f"update() on frame {frame + 1} returned {result!r:.60}; expected a "
+        raise TypeError(f"update(){where} returned {result!r:.60}; expected a "
                         "box [x, y, w, h] or (box, confidence)") from None
     if box.shape != (4,):
-        raise TypeError(f"update() on frame {frame + 1} returned {np.shape(result)} values; "
+        raise TypeError(f"update(){where} returned {np.shape(result)} values; "
                         "expected a box [x, y, w, h] or (box, confidence)")
     return box, confidence
 
 
 def _seconds(tracker: Tracker, measured: float) -> float:
-    """The tracker's own ``reported_time`` where it keeps one (an external process over
-    TraX: the protocol's time, without our image transfer), else our clock's."""
-    reported = getattr(tracker, "reported_time", None)
+    """The tracker's own :attr:`~stt_bench.contract.tracker.Tracker.reported_time` where it
+    sets one (an external process over TraX: the protocol's time, without our image
+    transfer), else our clock's."""
+    reported = getattr(tracker, "reported_time", None)  # duck-typed trackers may lack it
     if isinstance(reported, float | int) and np.isfinite(reported) and reported >= 0:
         return float(reported)
     return measured

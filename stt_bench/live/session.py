@@ -35,15 +35,12 @@ from typing import Any
 
 import numpy as np
 
-from stt_bench.contract.tracker import Tracker
+from stt_bench.boxes import valid_box
+from stt_bench.contract.tracker import Tracker, close_tracker
 from stt_bench.execution.loop import timed_init, timed_update
 from stt_bench.live.sources import Source, open_source
 
 __all__ = ["BoxLike", "LiveResult", "track"]
-
-
-#: Frame rate assumed where the source gives none (an image folder, a camera reporting 0).
-
 
 _Item = tuple[int, float, np.ndarray]  # frame index, capture time, RGB image
 
@@ -203,10 +200,10 @@ BoxLike = np.ndarray | list[float] | tuple[float, float, float, float]
 
 
 def _as_box(box: Any, where: str) -> np.ndarray:
-    arr = np.asarray(box, dtype=np.float64).reshape(-1)
-    if arr.shape != (4,) or not np.isfinite(arr).all() or arr[2] <= 0 or arr[3] <= 0:
+    """``box`` as a float64 [x, y, w, h], or a ValueError naming ``where`` and the value."""
+    if not valid_box(box):
         raise ValueError(f"{where}: {box!r} is not a box; expected [x, y, w, h] with w, h > 0")
-    return arr
+    return np.asarray(box, dtype=np.float64).reshape(-1)
 
 
 def track(source: str | int | Path | Source, tracker: str | Tracker,
@@ -268,6 +265,5 @@ def track(source: str | int | Path | Source, tracker: str | Tracker,
             decoder.close()
         elif src is not None:
             src.close()
-        close = getattr(trk, "close", None)
-        if own and callable(close):
-            close()
+        if own:
+            close_tracker(trk)

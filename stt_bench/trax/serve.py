@@ -1,7 +1,7 @@
 """Serve a registered stt-bench tracker over the TraX protocol on stdio.
 
 This is how vot-toolkit (or any TraX client) evaluates our trackers: it starts
-``python -m stt_bench.trax.serve --tracker NAME`` (or ``stt-bench serve --tracker NAME``), talks
+``stt-bench serve --tracker NAME`` (or ``python -m stt_bench.trax --tracker NAME``), talks
 TraX on the process's stdin / stdout and measures the time of each request itself.
 
 What the server does, per TraX request:
@@ -32,8 +32,6 @@ Every reply's object properties carry, besides the TraX region:
 
 The TraX channel is moved off file descriptor 1 before the tracker is built: anything a
 tracker or a library prints (Python or C) goes to stderr and cannot corrupt the protocol.
-
-The lead wires this into ``stt-bench serve``; ``python -m stt_bench.trax.serve --help`` works too.
 """
 
 from __future__ import annotations
@@ -51,7 +49,15 @@ from typing import Any
 
 import numpy as np
 
+from stt_bench.contract.tracker import (
+    ParameterError,
+    TrackerSpec,
+    TrackerUnavailable,
+    build_params,
+    close_tracker,
+)
 from stt_bench.errors import TraxMissing
+from stt_bench.execution.loop import as_box
 
 __all__ = [
     "PROP_BOX",
@@ -77,7 +83,6 @@ PROP_SEED = "stt.seed"
 PROP_TIME = "stt.time"
 
 TRAX_PIN = "vot-trax==4.0.2"
-
 
 
 def import_trax() -> Any:
@@ -172,19 +177,8 @@ def image_to_rgb(image: Any) -> np.ndarray:
     raise ValueError(f"unsupported TraX image {image!r}")
 
 
-def _result_box(result: Any) -> tuple[np.ndarray, float]:
-    """(box, confidence or NaN) of what ``update`` returned."""
-    confidence = float("nan")
-    if isinstance(result, tuple) and len(result) == 2 and np.ndim(result[1]) == 0:
-        result, confidence = result[0], float(result[1])
-    box = np.asarray(result, dtype=np.float64).reshape(-1)
-    if box.shape != (4,):
-        raise TypeError(f"update() returned {np.shape(result)} values; expected a box "
-                        "[x, y, w, h] or (box, confidence)")
-    return box, confidence
-
-
 def _reply(trax: Any, box: np.ndarray, confidence: float, seconds: float) -> list[Any]:
+    """The status of one object: its TraX rectangle and the stt properties."""
     properties = {PROP_BOX: box_to_text(box), PROP_TIME: repr(float(seconds))}
     if not math.isnan(confidence):
         properties[PROP_CONFIDENCE] = repr(float(confidence))
@@ -193,6 +187,9 @@ def _reply(trax: Any, box: np.ndarray, confidence: float, seconds: float) -> lis
 
 
 # --- the server ----------------------------------------------------------------------------
+
+#: The TraX variables this process set (and must drop before a tracker starts children).
+_OWN_ENV: set[str] = set()
 
 
 @contextmanager
@@ -233,15 +230,6 @@ def _forget_trax_env() -> None:
             _OWN_ENV.discard(key)
 
 
-_OWN_ENV: set[str] = set()
-
-
-def _close(tracker: Any) -> None:
-    close = getattr(tracker, "close", None)
-    if callable(close):
-        close()
-
-
 def serve(tracker_name: str, overrides: Mapping[str, Any] | None = None, seed: int = 0, *,
           registry: Any = None, plugins: Iterable[str] = (), log: bool = False,
           threads: int | None = None) -> int:
@@ -255,70 +243,20 @@ def serve(tracker_name: str, overrides: Mapping[str, Any] | None = None, seed: i
     message log to stderr; ``threads`` sets torch / OpenCV thread counts as ``run --threads``
     does (default: the libraries' own).
     """
-    from stt_bench import __version__
-    from stt_bench.contract.tracker import TrackerUnavailable, build_params
-    from stt_bench.registry import Registry
-
     trax = import_trax()
     if threads is not None:
         from stt_bench.execution.threads import configure_threads
 
         configure_threads(threads)
-    registry = registry if registry is not None else Registry(list(plugins))
-    spec = registry.tracker_spec(tracker_name)
-    params = build_params(spec, overrides)
-    reason = spec.unavailable(params)
-    if reason:
-        raise TrackerUnavailable(f"tracker {tracker_name!r} is unavailable: {reason}")
-
+    spec, params = _served_spec(tracker_name, overrides, registry, plugins)
     with _protocol_off_stdout():
-        server = trax.Server(
-            [trax.Region.RECTANGLE, trax.Region.POLYGON],
-            [trax.Image.PATH, trax.Image.MEMORY, trax.Image.BUFFER], ["color"],
-            tracker_name=tracker_name, tracker_description=spec.description or tracker_name,
-            tracker_family="stt-bench",
-            metadata={"stt.bench": __version__, "stt.tracker": tracker_name,
-                      "stt.version": spec.version}, log=log)
+        server = _open_server(trax, tracker_name, spec, log)
         _forget_trax_env()  # read by the library once; a tracker's own children must not
-        tracker: Any = None
-        frame = 0
+        session = _Session(trax, spec, params, seed)
         try:
-            while True:
-                try:
-                    request = server.wait()
-                except trax.TraxException:  # the client went away without a quit
-                    return 0
-                if request.type == trax.TraxStatus.QUIT:
-                    return 0
-                image = image_to_rgb(request.image["color"])
-                if request.type == trax.TraxStatus.INITIALIZE:
-                    if not request.objects:
-                        raise ValueError("initialize request without a region")
-                    region, object_props = request.objects[0]
-                    box = text_to_box(object_props.get(PROP_BOX))
-                    if box is None:
-                        box = region_to_box(region)
-                    request_seed = request.properties.get(PROP_SEED)
-                    _close(tracker)
-                    tracker = None
-                    tracker = spec.factory(params, int(request_seed) if request_seed
-                                           else seed)
-                    frame = 1
-                    start = time.perf_counter()
-                    tracker.init(image, box.copy())
-                    seconds = time.perf_counter() - start
-                    server.status(_reply(trax, box, float("nan"), seconds))
-                else:
-                    if tracker is None:
-                        raise ValueError("frame request before initialize")
-                    frame += 1
-                    start = time.perf_counter()
-                    result = tracker.update(image)
-                    seconds = time.perf_counter() - start
-                    box, confidence = _result_box(result)
-                    server.status(_reply(trax, box, confidence, seconds))
+            return _answer(trax, server, session)
         except Exception as exc:  # noqa: BLE001 - reported to the client, then to stderr
-            where = f" on frame {frame}" if frame else ""
+            where = f" on frame {session.frame}" if session.frame else ""
             message = f"stt-bench serve {tracker_name}{where}: {type(exc).__name__}: {exc}"
             traceback.print_exc(file=sys.stderr)
             with suppress(trax.TraxException):
@@ -326,17 +264,109 @@ def serve(tracker_name: str, overrides: Mapping[str, Any] | None = None, seed: i
             print(message, file=sys.stderr)
             return 1
         finally:
-            _close(tracker)
+            close_tracker(session.tracker)
 
 
-# --- command line (until `stt-bench serve` exists) ----------------------------------------
+def _served_spec(tracker_name: str, overrides: Mapping[str, Any] | None, registry: Any,
+                 plugins: Iterable[str]) -> tuple[TrackerSpec, Any]:
+    """The spec and parameters to serve, checked before the handshake so that a wrong name or
+    parameter is a usage error on the command line, not a TraX session that fails."""
+    from stt_bench.registry import Registry
+
+    registry = registry if registry is not None else Registry(list(plugins))
+    spec = registry.tracker_spec(tracker_name)
+    params = build_params(spec, overrides)
+    reason = spec.unavailable(params)
+    if reason:
+        raise TrackerUnavailable(f"tracker {tracker_name!r} is unavailable: {reason}")
+    return spec, params
+
+
+def _open_server(trax: Any, tracker_name: str, spec: TrackerSpec, log: bool) -> Any:
+    """The TraX server (the handshake): the region and image kinds we accept, and metadata
+    naming the tracker and the versions for the client's records."""
+    from stt_bench import __version__
+
+    return trax.Server(
+        [trax.Region.RECTANGLE, trax.Region.POLYGON],
+        [trax.Image.PATH, trax.Image.MEMORY, trax.Image.BUFFER], ["color"],
+        tracker_name=tracker_name, tracker_description=spec.description or tracker_name,
+        tracker_family="stt-bench",
+        metadata={"stt.bench": __version__, "stt.tracker": tracker_name,
+                  "stt.version": spec.version}, log=log)
+
+
+def _answer(trax: Any, server: Any, session: _Session) -> int:
+    """Answer requests until the client quits or goes away (status 0)."""
+    while True:
+        try:
+            request = server.wait()
+        except trax.TraxException:  # the client went away without a quit
+            return 0
+        if request.type == trax.TraxStatus.QUIT:
+            return 0
+        image = image_to_rgb(request.image["color"])
+        if request.type == trax.TraxStatus.INITIALIZE:
+            server.status(session.initialize(request, image))
+        else:
+            server.status(session.update(image))
+
+
+class _Session:
+    """The served tracker of one TraX session and its frame count (for error messages).
+
+    Each ``initialize`` makes a fresh tracker, as the runner makes one per sequence, so a
+    re-initialisation (vot-toolkit's, after a failure) starts from a clean state.
+    """
+
+    def __init__(self, trax: Any, spec: TrackerSpec, params: Any, seed: int) -> None:
+        self.trax = trax
+        self.spec = spec
+        self.params = params
+        self.seed = seed
+        self.tracker: Any = None
+        self.frame = 0  # 1-based frame of the current tracker; 0 before the first
+
+    def initialize(self, request: Any, image: np.ndarray) -> list[Any]:
+        """A fresh tracker on ``image`` and the request's region (exact ``stt.box`` first)."""
+        if not request.objects:
+            raise ValueError("initialize request without a region")
+        region, object_props = request.objects[0]
+        box = text_to_box(object_props.get(PROP_BOX))
+        if box is None:
+            box = region_to_box(region)
+        request_seed = request.properties.get(PROP_SEED)
+        close_tracker(self.tracker)
+        self.tracker = None
+        self.tracker = self.spec.factory(self.params, int(request_seed) if request_seed
+                                         else self.seed)
+        self.frame = 1
+        start = time.perf_counter()
+        self.tracker.init(image, box.copy())
+        seconds = time.perf_counter() - start
+        return _reply(self.trax, box, float("nan"), seconds)
+
+    def update(self, image: np.ndarray) -> list[Any]:
+        """The tracker's box (and confidence) on the next frame."""
+        if self.tracker is None:
+            raise ValueError("frame request before initialize")
+        self.frame += 1
+        start = time.perf_counter()
+        result = self.tracker.update(image)
+        seconds = time.perf_counter() - start
+        box, confidence = as_box(result)
+        return _reply(self.trax, box, confidence, seconds)
+
+
+# --- command line: python -m stt_bench.trax (stt-bench serve shares the options) ---------
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of ``python -m stt_bench.trax``."""
     parser = argparse.ArgumentParser(
-        prog="python -m stt_bench.trax.serve",
+        prog="python -m stt_bench.trax",
         description="Serve an stt-bench tracker over the TraX protocol on stdin/stdout "
-                    "(for vot-toolkit: command = python -m stt_bench.trax.serve --tracker NAME).")
+                    "(for vot-toolkit: command = python -m stt_bench.trax --tracker NAME).")
     add_serve_arguments(parser)
     return parser
 
@@ -357,9 +387,9 @@ def add_serve_arguments(parser: argparse.ArgumentParser, plugin: bool = True) ->
 
 
 def main(argv: list[str] | None = None) -> int:
+    """``python -m stt_bench.trax``: the exit status; a usage error is one line, status 2."""
     from stt_bench.api import UsageError
     from stt_bench.cli.options import parse_sets
-    from stt_bench.contract.tracker import ParameterError, TrackerUnavailable
     from stt_bench.errors import install_warning_format
     from stt_bench.registry import RegistryError
 
