@@ -87,8 +87,9 @@ def test_help_and_report_never_import_torch_or_the_runner(toy_root: Path, tmp_pa
             "for argv in (['--help'], ['report', '--dataset', 'toy', '--root', sys.argv[1],"
             " '--results', sys.argv[2], '--plugin', sys.argv[3]]):\n"
             "    try:\n        main(argv)\n    except SystemExit:\n        pass\n"
-            "print(sorted(m for m in ('torch', 'stt_bench.execution.runner', 'stt_bench.execution.executors.dask',"
-            " 'dask', 'matplotlib.pyplot') if m in sys.modules))")
+            "print(sorted(m for m in ('torch', 'stt_bench.execution.runner',"
+            " 'stt_bench.execution.executors.dask', 'dask', 'matplotlib.pyplot')"
+            " if m in sys.modules))")
     proc = subprocess.run([sys.executable, "-c", code, str(toy_root), str(tmp_path),
                            str(TOY_PLUGIN)], capture_output=True, text=True, timeout=120)
     # nor the runner, Dask or pyplot: a report reads files and prints a table

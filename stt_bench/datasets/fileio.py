@@ -74,6 +74,7 @@ class DatasetWarning(UserWarning):
 
 
 def dataset_warning(message: str) -> None:
+    """One line of notice as a :class:`DatasetWarning`, attributed to the reader's caller."""
     warnings.warn(message, DatasetWarning, stacklevel=3)
 
 
@@ -81,6 +82,7 @@ def dataset_warning(message: str) -> None:
 
 
 def read_text(path: Path) -> str:
+    """The text of a dataset file, or one DatasetError naming it (unreadable, not UTF-8)."""
     try:
         data = path.read_bytes()
     except OSError as exc:

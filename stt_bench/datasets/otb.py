@@ -127,6 +127,7 @@ def _read_cfg_json(path: Path) -> _Cfg:
 
 
 def gt_files(folder: Path) -> list[Path]:
+    """The ``groundtruth_rect*.txt`` files of a folder (one per target), sorted by name."""
     try:
         with os.scandir(folder) as it:
             found = [Path(e.path) for e in it if e.is_file()

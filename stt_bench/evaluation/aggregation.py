@@ -75,12 +75,15 @@ class TrackerEvaluation:
 
     @property
     def complete(self) -> bool:
+        """Whether every dataset sequence has a result (none missing, none failed)."""
         return not self.missing and not self.failed
 
     def sequence_auc(self) -> np.ndarray:
+        """Each sequence's success AUC (the mean of its success curve)."""
         return self.success.mean(axis=1)
 
     def sequence_scores(self) -> dict[str, dict[str, float]]:
+        """Sequence -> its AUC, precision and FPS, for the per-sequence tables."""
         auc = self.sequence_auc()
         return {s: {"success_auc": float(auc[i]), "precision": float(self.precision_at[i]),
                     "fps": float(self.sequence_fps.get(s, math.nan))}
@@ -127,6 +130,7 @@ class EvaluationResult:
 
     @property
     def best(self) -> str | None:
+        """The top tracker by AUC among those with results (the significance reference)."""
         ranked = [n for n in self.ranking() if self.trackers[n].sequences]
         return ranked[0] if ranked else None
 
@@ -192,6 +196,7 @@ class DatasetIndex:
     @classmethod
     def build(cls, dataset: Dataset, preset: str | Preset = "otb",
               precision_threshold: float | None = None) -> DatasetIndex:
+        """The index of ``dataset`` for ``preset`` (ValueError for a negative threshold)."""
         p = preset_named(preset)
         thr = float(dataset.precision_threshold if precision_threshold is None
                     else precision_threshold)

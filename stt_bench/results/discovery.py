@@ -30,7 +30,8 @@ from stt_bench.results.matfiles import read_mat_result
 from stt_bench.results.store import ResultFileError
 from stt_bench.results.timing import fps_summary
 
-__all__ = ["LazyBoxes", "MAX_DEPTH", "TrackerResults", "find_results", "load_or_leave_out", "load_results"]
+__all__ = ["MAX_DEPTH", "LazyBoxes", "TrackerResults", "find_results", "load_or_leave_out",
+           "load_results"]
 
 
 MAX_DEPTH = 3  # R/<dataset>/<tracker>/<param> is as deep as any toolkit nests

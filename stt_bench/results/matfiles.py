@@ -72,6 +72,7 @@ class _MatReader:
         atexit.register(self.stop)
 
     def stop(self) -> None:
+        """End the reader child (at exit, or so the next read forks a fresh one)."""
         if self.pid:
             self._close_pipes()
             with contextlib.suppress(ChildProcessError):
@@ -79,6 +80,8 @@ class _MatReader:
             self.pid = 0
 
     def read(self, path: Path) -> tuple[np.ndarray, float, int | None]:
+        """Boxes, fps and start frame of one .mat file, read in the child (one at a time:
+        the pipes carry one request)."""
         with self.lock:
             return self._read(path)
 

@@ -136,6 +136,7 @@ class ResultStore:
     root: Path
 
     def tracker_dir(self, dataset: str, tracker: str) -> Path:
+        """``<results>/<dataset>/<tracker>``: everything one tracker wrote for a dataset."""
         return Path(self.root) / dataset / tracker
 
     def manifest_path(self, dataset: str, tracker: str, experiment: str = "") -> Path:
@@ -161,6 +162,8 @@ class ResultStore:
 
     def run_complete(self, dataset: str, tracker: str, sequence: str, experiment: str = "",
                      index: int = 1) -> bool:
+        """Whether the run is done: its result file is written last, so it exists only then
+        (what a resumed run skips)."""
         return self.run_path(dataset, tracker, sequence, experiment, index).is_file()
 
     def write_run(self, dataset: str, tracker: str, sequence: str, experiment: str,
@@ -174,6 +177,8 @@ class ResultStore:
 
     def write_run_error(self, dataset: str, tracker: str, sequence: str, experiment: str,
                         index: int, text: str) -> Path:
+        """Keep the traceback of a run whose tracker raised (``<run>.error.txt``), so the
+        report can say which sequence failed and why; returns its path."""
         path = self.run_path(dataset, tracker, sequence, experiment, index, ".error")
         atomic_write_text(path, text)
         return path
@@ -182,6 +187,8 @@ class ResultStore:
                   index: int = 1,
                   suffixes: tuple[str, ...] = ("", "_time", ".error", "_seen", "_time.value")
                   ) -> None:
+        """Remove a run's files before it is run again (``--force``), so no file of the old
+        run can pass for one of the new."""
         for suffix in suffixes:
             self.run_path(dataset, tracker, sequence, experiment, index, suffix).unlink(
                 missing_ok=True)
@@ -190,6 +197,7 @@ class ResultStore:
     # test_report_plots.py, test_paired_seeds.py); the run methods above are the real ones
 
     def boxes_path(self, dataset: str, tracker: str, sequence: str) -> Path:
+        """The OPE box file of ``sequence`` (:meth:`run_path`)."""
         return self.run_path(dataset, tracker, sequence)
 
     def write_sequence(self, dataset: str, tracker: str, sequence: str,
@@ -199,6 +207,7 @@ class ResultStore:
                        {"_time": format_times(times), "": format_boxes(boxes)})
 
     def write_error(self, dataset: str, tracker: str, sequence: str, text: str) -> None:
+        """The OPE traceback file of ``sequence`` (:meth:`write_run_error`)."""
         self.write_run_error(dataset, tracker, sequence, "", 1, text)
 
     def trackers(self, dataset: str) -> list[str]:
@@ -210,6 +219,8 @@ class ResultStore:
 
     def read_manifest(self, dataset: str, tracker: str, experiment: str = ""
                       ) -> dict[str, Any] | None:
+        """The run manifest (None when there is none); a broken one is a ResultFileError
+        naming the file, never a JSON traceback."""
         path = self.manifest_path(dataset, tracker, experiment)
         if not path.is_file():
             return None

@@ -105,6 +105,7 @@ TrajectoryLike = VotTrajectory | Sequence[Entry]
 
 
 def as_trajectory(trajectory: TrajectoryLike) -> VotTrajectory:
+    """A :class:`VotTrajectory` from one or from per-frame entries (checked on the way)."""
     if isinstance(trajectory, VotTrajectory):
         return trajectory
     return VotTrajectory.from_entries(trajectory)
