@@ -12,6 +12,7 @@ import importlib.util
 import os
 import sys
 import warnings
+import zlib
 from collections.abc import Iterable, Mapping
 from importlib.metadata import entry_points
 from pathlib import Path
@@ -53,7 +54,10 @@ def _import_plugin(ref: str) -> ModuleType:
     if ref.endswith(".py") or path.is_file():
         if not path.is_file():
             raise FileNotFoundError(f"plugin file {ref} does not exist")
-        mod_name = f"stt_bench_plugin_{path.stem}_{abs(hash(str(path.resolve()))) % 10**8}"
+        # A name from the file's content, the same in every process (a watched child, a
+        # Dask worker with its own copy): objects of the plugin's classes (an experiment in
+        # a job) then unpickle there.
+        mod_name = f"stt_bench_plugin_{path.stem}_{zlib.crc32(path.read_bytes()):08x}"
         spec = importlib.util.spec_from_file_location(mod_name, path)
         if spec is None or spec.loader is None:
             raise ImportError(f"cannot import {ref}")

@@ -30,7 +30,8 @@ from stt_bench.experiments.base import Experiment, RunPlan
 from stt_bench.experiments.catalog import make_experiment
 from tests.conftest import REPO, TOY_PLUGIN, run_cli
 
-TOY_EXPERIMENT = Path(__file__).resolve().parent / "plugins" / "toy_experiment.py"
+#: the example package's experiment, loaded as a plugin file
+TOY_EXPERIMENT = REPO / "docs" / "examples" / "stt-bench-ncc" / "stt_ncc" / "experiment.py"
 CORE = REPO / "stt_bench"
 MAX_FUNCTION_LINES = 80
 
@@ -44,41 +45,41 @@ def test_the_cli_experiment_names_come_from_the_registry() -> None:
 
     assert list(ExperimentNames([])) == list(Registry().experiments())
     assert set(ExperimentNames([])) >= {"ope", "tre", "sre", "realtime", "vot-supervised"}
-    assert "toy-halves" not in ExperimentNames([])
-    assert "toy-halves" in ExperimentNames([str(TOY_EXPERIMENT)])
+    assert "halves" not in ExperimentNames([])
+    assert "halves" in ExperimentNames([str(TOY_EXPERIMENT)])
     listed = run_cli("list", "experiments", "-v", "--plugin", str(TOY_EXPERIMENT))
     assert listed.returncode == 0, listed.stderr
     names = [line.split()[0] for line in listed.stdout.splitlines() if not line[:1].isspace()]
     assert names == list(Registry([str(TOY_EXPERIMENT)]).experiments())
-    assert "toy-halves.start_at (float) = 0.5" in listed.stdout
+    assert "halves.start_at (float) = 0.5" in listed.stdout
 
 
 def test_a_third_party_experiment_runs_is_recorded_and_scored(toy_root: Path,
                                                               tmp_path: Path) -> None:
     proc = run_cli("run", "--trackers", "toy-static", "--dataset", "toy", "--root",
                    str(toy_root), "--plugin", str(TOY_PLUGIN), "--plugin", str(TOY_EXPERIMENT),
-                   "--experiment", "toy-halves", "--set", "toy-halves.start_at=0.25",
+                   "--experiment", "halves", "--set", "halves.start_at=0.25",
                    "--results", str(tmp_path), "--quiet")
     assert proc.returncode == 0, proc.stderr
     assert "two halves on toy" in proc.stdout
-    folder = tmp_path / "toy" / "toy-static" / "toy-halves"
+    folder = tmp_path / "toy" / "toy-static" / "halves"
     first = (folder / "toy00" / "toy00_001.txt").read_text().splitlines()
     second = (folder / "toy00" / "toy00_002.txt").read_text().splitlines()
     assert (len(first), len(second)) == (12, 9)  # 12 frames; the second run from frame 4
     manifest = json.loads((folder / "run.json").read_text())
     assert manifest["experiment_options"] == {"start_at": 0.25}
     settings = manifest["settings"]
-    assert settings["experiment"] == {"name": "toy-halves", "options": {"start_at": "0.25"}}
+    assert settings["experiment"] == {"name": "halves", "options": {"start_at": 0.25}}
     assert settings["trackers"] == ["toy-static"]
     assert settings["dataset"]["name"] == "toy" and settings["limits"]["timeout_frame"] == 300
-    bench = Benchmark("toy", root=toy_root, experiment="toy-halves",
+    bench = Benchmark("toy", root=toy_root, experiment="halves",
                       options={"start_at": 0.25}, results=tmp_path,
                       plugins=[str(TOY_PLUGIN), str(TOY_EXPERIMENT)])
     scores = bench.evaluate()
     assert isinstance(scores.scores.analysis, RunsAnalysis)
     frame = scores.to_frame()
     assert sorted(frame.sequence) == ["toy00", "toy01", "toy02"]
-    assert set(frame.experiment) == {"toy-halves"}
+    assert set(frame.experiment) == {"halves"}
 
 
 def test_each_experiment_is_scored_by_the_analysis_compatible_with_it() -> None:

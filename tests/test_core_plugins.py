@@ -98,6 +98,15 @@ def test_example_package_registers_by_entry_point(example_installed: Path,
     assert (tmp_path / "toy" / "ncc" / "toy00.txt").is_file()
 
 
+def test_example_package_registers_its_experiment_by_entry_point(
+        example_installed: Path) -> None:
+    listed = run_cli("list", "experiments", env={"PYTHONPATH": str(example_installed)})
+    assert listed.returncode == 0, listed.stderr
+    rows = [ln.split() for ln in listed.stdout.splitlines()]
+    assert ["halves", "ncc-halves"] in [r[:2] for r in rows]
+    assert {"ope", "tre", "sre", "realtime", "vot-supervised"} <= {r[0] for r in rows}
+
+
 def test_example_module_registers_by_plugin_option(toy_root: Path, tmp_path: Path) -> None:
     module = EXAMPLE / "stt_ncc" / "plugin.py"
     proc = run_cli("run", "--trackers", "ncc", "--set", "ncc.search=3", "--dataset", "toy",

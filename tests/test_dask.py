@@ -19,7 +19,7 @@ import pytest
 distributed = pytest.importorskip("distributed")
 
 from stt_bench.datasets.base import Dataset, Sequence  # noqa: E402
-from stt_bench.execution.executors.dask import (
+from stt_bench.execution.executors.dask import (  # noqa: E402
     LOCAL_CLUSTER_CONFIG,
     DaskExecutor,
     DaskNotInstalled,

@@ -21,8 +21,8 @@ from stt_bench.datasets.fileio import (
     list_frames,
     read_attribute_table,
 )
+from stt_bench.datasets.numbers import exact_table, fast_table
 from stt_bench.datasets.otb import load_otb, parse_ground_truth
-from stt_bench.results.parser import exact_table, fast_table
 
 _ENCODED: dict[tuple[str, int, int], bytes] = {}
 

@@ -22,7 +22,7 @@ from typing import BinaryIO
 import numpy as np
 
 from stt_bench.datasets.base import Dataset, DatasetError, Sequence
-from stt_bench.results.parser import TableFormat, content_lines, parse_table
+from stt_bench.datasets.numbers import TableFormat, content_lines, parse_table
 
 __all__ = [
     "BOX_HINT",

@@ -85,7 +85,12 @@ from stt_bench.results.vot_files import (
     as_trajectory,
 )
 
-__all__ = ["ARResult", "Bounds", "DEFAULT_BURNIN", "DEFAULT_EAO_HIGH", "DEFAULT_EAO_LOW", "DEFAULT_SENSITIVITY", "DEFAULT_SKIP_INITIALIZE", "REGION", "accuracy", "ar_robustness", "average_ar", "cumulative_failures", "eao_curve", "eao_score", "eao_segments", "robustness", "sequence_ar", "vot_overlap"]
+__all__ = [
+    "ARResult", "Bounds", "DEFAULT_BURNIN", "DEFAULT_EAO_HIGH", "DEFAULT_EAO_LOW",
+    "DEFAULT_SENSITIVITY", "DEFAULT_SKIP_INITIALIZE", "REGION", "accuracy",
+    "ar_robustness", "average_ar", "cumulative_failures", "eao_curve", "eao_score",
+    "eao_segments", "robustness", "sequence_ar", "vot_overlap",
+]
 
 
 #: vot-toolkit's defaults (supervised stacks): burn-in, frames skipped after a failure,

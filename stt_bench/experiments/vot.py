@@ -9,6 +9,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from stt_bench.boxes import valid_box
 from stt_bench.contract.tracker import Tracker
 from stt_bench.datasets.base import Sequence
 from stt_bench.execution.loop import FramePrefetcher, timed_init, timed_update
@@ -26,10 +27,6 @@ class VotOptions:
     repetitions: int = 1  # runs per sequence (VOT runs 15 for stochastic trackers)
     eao_low: int = 100  # the EAO interval
     eao_high: int = 356
-
-
-def _valid_box(box: np.ndarray) -> bool:
-    return bool(np.all(np.isfinite(box)) and box[2] > 0 and box[3] > 0)
 
 
 class VotSupervised(Experiment):
@@ -87,7 +84,7 @@ class VotSupervised(Experiment):
         with FramePrefetcher(sequence, start=0) as frames:
             for k, image in enumerate(frames):
                 if not tracking and k >= next_init:
-                    if _valid_box(gt[k]):  # (re)initialise on the first frame that can
+                    if valid_box(gt[k]):  # (re)initialise on the first frame that can
                         times[k] = timed_init(tracker, image, gt[k], k)
                         entries.append(int(TrajectoryCodes.INITIALIZATION))
                         tracking = True

@@ -28,7 +28,10 @@ import numpy as np
 
 from stt_bench.errors import DatasetError
 
-__all__ = ["VIDEO_EXTENSIONS", "VideoFrame", "VideoFrames", "count_frames", "find_video", "open_capture", "quiet_opencv", "video_frames_for"]
+__all__ = [
+    "VIDEO_EXTENSIONS", "VideoFrame", "VideoFrames", "count_frames", "find_video",
+    "open_capture", "quiet_opencv", "video_frames_for",
+]
 
 
 VIDEO_EXTENSIONS = (".mp4", ".avi", ".mkv", ".mov", ".m4v")

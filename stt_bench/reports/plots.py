@@ -460,8 +460,9 @@ def _render_eao(data: dict[str, Any]) -> Figure:
 
 def eao_plot(result: Any, out: Path) -> list[Path]:
     """VOT's expected-average-overlap curve per tracker, the EAO interval shaded; legend
-    ``name [eao]`` sorted by EAO (``result``: a :class:`stt_bench.evaluation.vot_scoring.VotEvaluation`).
-    Kept as it is when its data is unchanged since the last report into ``out``."""
+    ``name [eao]`` sorted by EAO (``result``: a
+    :class:`stt_bench.evaluation.vot_scoring.VotEvaluation`). Kept as it is when its data is
+    unchanged since the last report into ``out``."""
     cache = FigureCache(Path(out))
     paths = cache.draw("eao", _eao_data(result), _render_eao)
     cache.save()

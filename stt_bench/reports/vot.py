@@ -18,7 +18,10 @@ from pathlib import Path
 from stt_bench.evaluation.vot_scoring import VotEvaluation
 from stt_bench.results.store import atomic_write_text
 
-__all__ = ["HEADERS", "SEQUENCE_HEADERS", "caption", "format_vot_sequence_table", "format_vot_table", "vot_sequence_rows", "write_vot_report"]
+__all__ = [
+    "HEADERS", "SEQUENCE_HEADERS", "caption", "format_vot_sequence_table",
+    "format_vot_table", "vot_sequence_rows", "write_vot_report",
+]
 
 
 def _rows(result: VotEvaluation) -> list[list[str]]:

@@ -28,5 +28,5 @@ class Executor(ABC):
     def run(self, jobs: list[JobSpec], bar: Any = None) -> Iterator[tuple[JobSpec, JobOutcome]]:
         """Run ``jobs``; yield (job, outcome) as each finishes."""
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027 - most executors hold nothing to release
         """Release what the executor holds (child processes, a cluster); idempotent."""

@@ -12,8 +12,9 @@ installed on the workers. See docs/distributed.md.
 
 With ``timeout_frame`` / ``timeout_seq`` / ``memory_limit`` (as ``stt-bench run`` passes
 them) each worker process runs its jobs in a watched child process of its own
-(:class:`stt_bench.execution.executors.watchdog.WatchedChild`): a hung or leaking tracker's child is killed and
-its job comes back as a failed run naming the frame, and the Dask worker itself never hangs.
+(:class:`stt_bench.execution.executors.watchdog.WatchedChild`): a hung or leaking
+tracker's child is killed and its job comes back as a failed run naming the frame, and the
+Dask worker itself never hangs.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import hashlib
 import importlib.util
 import logging
 import os
+import pickle
 import socket
 import tempfile
 import threading
@@ -348,9 +350,13 @@ def _watched(setup: _Setup, state: _WorkerState, threads: int, address: str) -> 
     return child
 
 
-def _dask_job(setup: _Setup, job: JobSpec) -> JobOutcome:
-    """The task: compute one job on this worker and send its outcome (files included) back."""
+def _dask_job(setup: _Setup, packed: bytes) -> JobOutcome:
+    """The task: compute one job on this worker and send its outcome (files included) back.
+
+    The job comes pickled on its own and is unpickled only once this worker has loaded the
+    run's plugins: an experiment from a plugin file is an instance of a class of that file."""
     state = _worker_state(setup)
+    job: JobSpec = pickle.loads(packed)  # noqa: S301 - our own client's job
     address = _worker_address()
     _check_worker(state, setup, [job.tracker], _first_frames([job]), address)
     nthreads = _worker_nthreads()
@@ -421,8 +427,8 @@ class DaskExecutor(Executor):
     ``timing="serial"`` times one job per host at a time. With ``timeout_frame`` (s),
     ``timeout_seq`` (s) or ``memory_limit`` (MiB per job, or ``"auto"``: 80% of each worker
     host's memory) every worker runs its jobs in a watched child process, killed when its
-    tracker hangs or leaks (see :mod:`stt_bench.execution.executors.watchdog`). Use as a context manager, or call
-    :meth:`close` (it shuts down a LocalCluster it started).
+    tracker hangs or leaks (see :mod:`stt_bench.execution.executors.watchdog`). Use as a
+    context manager, or call :meth:`close` (it shuts down a LocalCluster it started).
 
     Raises (all :class:`DaskExecutorError`, one line each): :class:`DaskNotInstalled`,
     :class:`SchedulerLost` (unreachable or gone), :class:`WorkerPluginError`,
@@ -566,7 +572,7 @@ class DaskExecutor(Executor):
             # a task raises only for a worker that lacks a plugin or data, which a retry
             # does not fix. A worker that dies mid-job is another matter: the scheduler
             # reruns its jobs elsewhere (distributed.scheduler.allowed-failures, default 3).
-            fut = self.client.submit(_dask_job, setup, job, key=key, pure=False)
+            fut = self.client.submit(_dask_job, setup, pickle.dumps(job), key=key, pure=False)
             futures[fut] = job
         hosts = self._hosts()
         try:

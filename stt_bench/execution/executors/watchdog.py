@@ -60,7 +60,8 @@ DEFAULT_MEMORY_SHARE = 0.8
 # The child's own start, on the parent's sys.path (as multiprocessing's spawn does): the same
 # stt_bench, and module plugins wherever the parent found them.
 _CHILD_CODE = ("import json, sys; sys.path[:] = json.loads(sys.argv[2]); "
-               "from stt_bench.execution.executors.watchdog import _child_main; _child_main(int(sys.argv[1]))")
+               "from stt_bench.execution.executors.watchdog import _child_main; "
+               "_child_main(int(sys.argv[1]))")
 
 
 @dataclass(frozen=True)

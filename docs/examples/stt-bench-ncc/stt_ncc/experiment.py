@@ -1,5 +1,10 @@
-"""A third-party experiment, registered as a plugin would register one: ``toy-halves`` runs a
-tracker from the start of each sequence and again from ``start_at`` of its length."""
+"""A third-party experiment: ``halves`` runs a tracker from the start of each sequence and
+again from ``start_at`` of its length (does a tracker do as well when it starts late?).
+
+Registered by the entry point ``ncc-halves`` (pyproject.toml), or with
+``--plugin stt_ncc/experiment.py``; ``stt-bench run --experiment halves --set
+halves.start_at=0.25 --trackers ncc`` runs, resumes, records and reports it like any of
+stt-bench's own experiments."""
 
 from __future__ import annotations
 
@@ -19,7 +24,7 @@ class HalvesOptions:
 class Halves(Experiment):
     """Two one-pass runs per sequence: from frame 1, and from ``start_at`` of its length."""
 
-    name = "toy-halves"
+    name = "halves"
     TITLE = "two halves"
 
     def __init__(self, start_at: float = 0.5) -> None:
@@ -39,5 +44,5 @@ class Halves(Experiment):
 
 @stt_bench.hookimpl
 def stt_bench_experiments() -> list[ExperimentSpec]:
-    return [ExperimentSpec("toy-halves", lambda o: Halves(o.start_at), options=HalvesOptions,
+    return [ExperimentSpec("halves", lambda o: Halves(o.start_at), options=HalvesOptions,
                            description="two runs per sequence: from the start and the middle")]

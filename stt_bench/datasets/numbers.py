@@ -1,0 +1,158 @@
+"""The one parser of number tables in text files: every dataset's ground truth and the
+result boxes of every tracker.
+
+A box file is lines of numbers separated by commas, tabs or spaces. :func:`parse_table` reads
+all of its lines in one call of numpy's C reader, which is what makes a report over thousands
+of files fast; any text that reader does not take exactly goes through the exact line-by-line
+reader, which names the file, the line and what was expected. Both paths give the same
+numbers or the same verdict (tested).
+
+What differs between the formats read with it is a :class:`TableFormat`: which error a bad
+line raises and how its message reads (results: ``<file>, line 3: ...``; ground truth:
+``<file>:3: ...``), how many numbers a line holds, whether ``1,,2`` is an error (ground
+truth) or one separator (results), and in which order a line's faults are reported. The
+ground truth's formats are built on :data:`stt_bench.datasets.fileio.GROUND_TRUTH`, the
+results' is :data:`stt_bench.results.parser.RESULT_BOXES`. It sits with the datasets, the
+lower of the two folders, so that the results' modules import it and no arrow points up.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+__all__ = ["TableFormat", "content_lines", "exact_table", "fast_table", "parse_table"]
+
+
+# One comma (with any blanks around it) or a run of blanks: the separators of every format.
+_SPLIT = re.compile(r"\s*,\s*|\s+")
+# What the C reader could read differently from the exact one where an empty token is an
+# error: a line that is blank or starts with a comma, two commas in a row, a comma at the end.
+_NOT_PLAIN = re.compile(r"(?:^|\n)[ \t]*(?:,|\n|$)|,[ \t]*(?:,|\n|$)")
+_NOTHING = "(nothing between two separators)"
+
+
+@dataclass(frozen=True)
+class TableFormat:
+    """The rules of one kind of number file, for :func:`parse_table`.
+
+    The messages are ``str.format`` templates; their fields are ``where`` (the ``where``
+    template filled with ``path`` and ``line``), ``text`` (the line, stripped), ``token``,
+    ``count`` (the numbers on the line), ``plural`` ("" or "s" for ``count``) and ``hint``.
+    """
+
+    error: type[Exception]  # what a bad file raises (DatasetError, ResultFileError)
+    where: str  # a line's place: "{path}:{line}" or "{path}, line {line}"
+    not_number: str
+    infinite: str
+    wrong_count: str
+    #: None: a blank line before the end holds 0 numbers (so ``wrong_count`` reports it)
+    empty_line: str | None = None
+    hint: str = ""
+    #: the counts of numbers a line may hold; None: any (every line alike is the caller's)
+    columns: Callable[[int], bool] | None = None
+    #: True: an empty token (``1,,2``, a comma at an end) is skipped, a run of separators
+    #: being one (results, whichever toolkit wrote them); False: an error, a number may be
+    #: missing there (ground truth, which a person may have edited)
+    empty_tokens: bool = False
+    #: the order of a line's checks, which decides the message a faulty file gets.
+    #: "token" (ground truth: the message names the token): each token is a number, then
+    #: finite, and the counts are checked after the whole file; "line" (results: the message
+    #: quotes the line): per line, the count, then all tokens numbers, then all finite.
+    judge: Literal["token", "line"] = "token"
+
+    def fail(self, path: Path, line: int, template: str, text: str, token: str = "",
+             count: int = 0) -> Exception:
+        """The error for ``line`` of ``path``, its message from ``template``."""
+        where = self.where.format(path=path, line=line)
+        return self.error(template.format(where=where, text=text, token=token, count=count,
+                                          plural="" if count == 1 else "s", hint=self.hint))
+
+
+def content_lines(text: str) -> list[str]:
+    """The lines of ``text`` (CRLF, CR and LF alike) without the blank ones at the end."""
+    lines = text.splitlines()
+    while lines and not lines[-1].strip():
+        lines.pop()
+    return lines
+
+
+# --- the one table parser ----------------------------------------------------------------
+
+
+def fast_table(lines: list[str], fmt: TableFormat) -> np.ndarray | None:
+    """All ``lines`` as one float64 matrix, parsed by numpy's C reader, when that gives what
+    :func:`exact_table` gives (as many finite numbers or NaN on every line, a count
+    ``fmt.columns`` allows); else None, and the exact reader then says what is wrong."""
+    if not lines:
+        return None
+    if not fmt.empty_tokens and _NOT_PLAIN.search("\n".join(lines)):
+        return None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            # a comma is one more blank: the exact reader's separators, read by the C reader
+            values = np.loadtxt([line.replace(",", " ") for line in lines], comments=None,
+                                ndmin=2, dtype=np.float64)
+    except (ValueError, Warning):
+        return None
+    # loadtxt skips blank lines, the exact reader refuses them: same row count or the slow path
+    if values.shape[0] != len(lines) or np.isinf(values).any():
+        return None
+    if fmt.columns is not None and not fmt.columns(values.shape[1]):
+        return None
+    return values
+
+
+def exact_table(path: Path, lines: list[str], fmt: TableFormat) -> list[list[float]]:
+    """The numbers on each line, read one line at a time; the first fault is ``fmt.error``
+    naming ``path``, the 1-based line and what was expected."""
+    rows: list[list[float]] = []
+    for lineno, line in enumerate(lines, start=1):
+        text = line.strip()
+        if not text and fmt.empty_line is not None:
+            raise fmt.fail(path, lineno, fmt.empty_line, text)
+        tokens = _SPLIT.split(text)
+        if fmt.empty_tokens:
+            tokens = [t for t in tokens if t]
+        if fmt.judge == "line" and fmt.columns is not None and not fmt.columns(len(tokens)):
+            raise fmt.fail(path, lineno, fmt.wrong_count, text, count=len(tokens))
+        rows.append(_line_numbers(path, lineno, text, tokens, fmt))
+    if fmt.judge == "token" and fmt.columns is not None:
+        for lineno, row in enumerate(rows, start=1):
+            if not fmt.columns(len(row)):
+                raise fmt.fail(path, lineno, fmt.wrong_count, lines[lineno - 1].strip(),
+                               count=len(row))
+    return rows
+
+
+def _line_numbers(path: Path, lineno: int, text: str, tokens: list[str],
+                  fmt: TableFormat) -> list[float]:
+    """The tokens of one line as numbers (``nan`` is one; ``inf`` and 1e400 are not)."""
+    values: list[float] = []
+    for token in tokens:
+        try:
+            value = float(token)
+        except ValueError:
+            raise fmt.fail(path, lineno, fmt.not_number, text, token or _NOTHING) from None
+        if fmt.judge == "token" and math.isinf(value):
+            raise fmt.fail(path, lineno, fmt.infinite, text, token)
+        values.append(value)
+    if any(math.isinf(v) for v in values):  # "line": only after every token is a number
+        raise fmt.fail(path, lineno, fmt.infinite, text)
+    return values
+
+
+def parse_table(path: Path, lines: list[str], fmt: TableFormat) -> np.ndarray | list[list[float]]:
+    """``lines`` of ``path`` as one matrix (the C reader), else as the exact reader's rows
+    (which may differ in length where ``fmt.columns`` allows it, e.g. VOT boxes and
+    polygons); a fault raises ``fmt.error``."""
+    values = fast_table(lines, fmt)
+    return values if values is not None else exact_table(path, lines, fmt)
