@@ -9,7 +9,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from stt_bench.cli.options import parse_sets, split_names
+from stt_bench.cli.options import split_names
+from stt_bench.contract.params import parse_sets
 from stt_bench.errors import UsageError  # a bad command line: one line, exit 2
 
 

@@ -149,7 +149,7 @@ def _write_first_frame(args: argparse.Namespace, why: str) -> int:
 def cmd_track(args: argparse.Namespace) -> int:
     """Run :func:`stt_bench.live.session.track` and write what was asked; exit 0, 1 when the source
     broke after some frames, 2 when it could not be used, 130 on Ctrl-C."""
-    from stt_bench.cli.options import parse_sets
+    from stt_bench.contract.params import parse_sets
     from stt_bench.contract.tracker import build_params
     from stt_bench.errors import UsageError
     from stt_bench.live.sources import SourceError, first_frame

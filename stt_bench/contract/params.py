@@ -11,9 +11,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, Literal, Union, get_args, get_origin
 
-from stt_bench.errors import ParameterError
+from stt_bench.errors import ParameterError, UsageError
 
-__all__ = ["NoParams", "build_options", "describe_params", "params_to_dict"]
+__all__ = ["NoParams", "build_options", "describe_params", "params_to_dict", "parse_sets"]
 
 
 @dataclass(frozen=True)
@@ -145,3 +145,27 @@ def describe_params(params_type: type) -> list[tuple[str, str, Any]]:
             default = None
         rows.append((f.name, _type_name(hints[f.name]), default))
     return rows
+
+
+def parse_sets(items: list[str], trackers: list[str] | None = None,
+               experiment: str | None = None) -> dict[str, dict[str, str]]:
+    """``["csrt.padding=3"]`` -> ``{"csrt": {"padding": "3"}}``; values parsed later by type.
+
+    With ``trackers``, a name must be one of them or ``experiment`` (the chosen experiment's
+    options: ``--set realtime.fps=30``)."""
+    out: dict[str, dict[str, str]] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        tracker, dot, param = key.partition(".")
+        if not sep or not dot or not tracker or not param:
+            raise UsageError(f"--set {item!r}: expected TRACKER.PARAM=VALUE, e.g. csrt.padding=3")
+        if trackers is not None and tracker not in trackers and tracker != experiment:
+            if not trackers:  # report: only the experiment's options
+                raise UsageError(f"--set {item!r}: {tracker!r} is not the experiment "
+                                 f"({experiment}); only its options can be set here")
+            raise UsageError(f"--set {item!r}: tracker {tracker!r} is not among --trackers "
+                             f"({', '.join(trackers)})")
+        out.setdefault(tracker, {})[param] = value
+    return out
+
+

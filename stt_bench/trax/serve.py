@@ -389,7 +389,7 @@ def add_serve_arguments(parser: argparse.ArgumentParser, plugin: bool = True) ->
 def main(argv: list[str] | None = None) -> int:
     """``python -m stt_bench.trax``: the exit status; a usage error is one line, status 2."""
     from stt_bench.api import UsageError
-    from stt_bench.cli.options import parse_sets
+    from stt_bench.contract.params import parse_sets
     from stt_bench.errors import install_warning_format
     from stt_bench.registry import RegistryError
 
