@@ -33,7 +33,7 @@ def _write(store: ResultStore, ds: Dataset, tracker: str, offset: float,
         if s.name in skip:
             continue
         if s.name in fail:
-            store.write_error(ds.name, tracker, s.name, "Traceback: boom\n")
+            store.write_run_error(ds.name, tracker, s.name, "", 1, "Traceback: boom\n")
             continue
         boxes = s.ground_truth + [offset, 0, 0, 0]
         store.write_sequence(ds.name, tracker, s.name, boxes, np.full(len(s), 0.01))
@@ -105,7 +105,7 @@ def test_short_file_is_padded_with_a_warning_naming_it(tmp_path: Path) -> None:
     ds = _dataset(2)
     store = ResultStore(tmp_path / "r")
     _write(store, ds, "T", 0.0)
-    path = store.boxes_path("toy", "T", "Seq1")
+    path = store.run_path("toy", "T", "Seq1")
     lines = path.read_text().splitlines()
     path.write_text("\n".join(lines[:-2]) + "\n")
     log = io.StringIO()
@@ -125,7 +125,7 @@ def test_longer_file_is_an_error_naming_it(tmp_path: Path) -> None:
     ds = _dataset(2)
     store = ResultStore(tmp_path / "r")
     _write(store, ds, "T", 0.0)
-    path = store.boxes_path("toy", "T", "Seq0")
+    path = store.run_path("toy", "T", "Seq0")
     path.write_text(path.read_text() + "1,2,3,4\n")
     with pytest.raises(ResultFileError, match=r"Seq0\.txt: 16 boxes but sequence 'Seq0' has 15"):
         run_report(ds, store.root, stream=io.StringIO(), log=io.StringIO(), plots=False)

@@ -196,19 +196,12 @@ class ResultStore:
     # --- OPE shorthands that only tests still call (tests/test_report_tables.py,
     # test_report_plots.py, test_paired_seeds.py); the run methods above are the real ones
 
-    def boxes_path(self, dataset: str, tracker: str, sequence: str) -> Path:
-        """The OPE box file of ``sequence`` (:meth:`run_path`)."""
-        return self.run_path(dataset, tracker, sequence)
-
     def write_sequence(self, dataset: str, tracker: str, sequence: str,
                        boxes: np.ndarray, times: np.ndarray) -> None:
-        """Store one finished OPE sequence (:meth:`write_run`: times first, boxes last)."""
+        """Store the boxes and times of one OPE run from one's own loop, in this layout
+        (:meth:`write_run` with the files an OPE run writes: times first, boxes last)."""
         self.write_run(dataset, tracker, sequence, "", 1,
                        {"_time": format_times(times), "": format_boxes(boxes)})
-
-    def write_error(self, dataset: str, tracker: str, sequence: str, text: str) -> None:
-        """The OPE traceback file of ``sequence`` (:meth:`write_run_error`)."""
-        self.write_run_error(dataset, tracker, sequence, "", 1, text)
 
     def trackers(self, dataset: str) -> list[str]:
         """Tracker folders present for ``dataset`` (sorted)."""
