@@ -100,9 +100,13 @@ def read_times(path: Path) -> np.ndarray:
     parser; anything it does not accept goes through :func:`exact_times`."""
     path = Path(path)
     try:
-        values = parse_numbers(path.read_text(encoding="utf-8").strip())
-        if not np.isinf(values).any():  # inf / 1e400: read_times names the line
-            return values
+        text = path.read_text(encoding="utf-8").strip()
+        # numpy's parser takes C's "nan(chars)", which Python's float (the exact reader)
+        # refuses: such a file goes the exact way, so both readers give one verdict
+        if "(" not in text:
+            values = parse_numbers(text)
+            if not np.isinf(values).any():  # inf / 1e400: exact_times names the line
+                return values
     except (OSError, ValueError, UnicodeDecodeError):
         pass
     return exact_times(path)
