@@ -1,7 +1,9 @@
 """The one timed frame loop: frames from a prefetch thread, the clock around the tracker only.
 
-Everything that times a tracker uses this module: the runner's experiments, the trainers'
-evaluation on held-out video and the benchmarks. Decoding never runs inside the timed region
+Every offline timing of a tracker uses this module: the runner's experiments, the trainers'
+evaluation on held-out video and the benchmarks. (Live tracking and the TraX server time
+``update`` with the same clock in their own loops, since their frames arrive from a source or
+a client instead of a prefetch queue.) Decoding never runs inside the timed region
 (a background thread fills a bounded queue); ``time.perf_counter`` wraps ``init`` and each
 ``update`` and nothing else. A tracker that runs elsewhere and knows its own time better
 (TraX: the protocol's round trip) sets ``reported_time`` after each call, and that is used.
