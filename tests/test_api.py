@@ -20,6 +20,7 @@ def _files(root: Path) -> dict[str, bytes]:
             if not p.name.endswith("_time.txt")}
 
 
+@pytest.mark.slow
 def test_cli_and_api_write_the_same_files(toy_root: Path, tmp_path: Path) -> None:
     args = ["--dataset", "toy", "--root", str(toy_root), "--plugin", str(TOY_PLUGIN)]
     proc = run_cli("run", "--trackers", "toy-walk,toy-static", "--set", "toy-walk.step=2",
@@ -56,6 +57,7 @@ def test_load_tracker_takes_keywords_or_set_strings() -> None:
         stt_bench.load_tracker("kcf", interp_factr=0.1)
 
 
+@pytest.mark.slow
 def test_the_api_page_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     text = (REPO / "docs" / "api.md").read_text(encoding="utf-8")
     blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)

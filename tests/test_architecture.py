@@ -54,6 +54,7 @@ def test_the_cli_experiment_names_come_from_the_registry() -> None:
     assert "halves.start_at (float) = 0.5" in listed.stdout
 
 
+@pytest.mark.slow
 def test_a_third_party_experiment_runs_is_recorded_and_scored(toy_root: Path,
                                                               tmp_path: Path) -> None:
     proc = run_cli("run", "--trackers", "toy-static", "--dataset", "toy", "--root",

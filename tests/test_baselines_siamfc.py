@@ -79,6 +79,7 @@ def test_geometry_and_weights_errors(tmp_path: Path) -> None:
         make(weights="default", backbone_blocks=7)
 
 
+@pytest.mark.slow
 def test_follows_translating_target() -> None:
     frames, gt = translating_sequence()
     boxes, confs = run(make(), frames, gt)  # the shipped weights
@@ -104,6 +105,7 @@ class _Seq:
         return self.images[i]
 
 
+@pytest.mark.slow
 def test_tiny_training_writes_files_and_resumes(tmp_path: Path) -> None:
     from stt_siamfc.config import SiamFCParams
     from stt_siamfc.train import train

@@ -86,6 +86,7 @@ def example_installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return target
 
 
+@pytest.mark.slow
 def test_example_package_registers_by_entry_point(example_installed: Path,
                                                   toy_root: Path, tmp_path: Path) -> None:
     env = {"PYTHONPATH": str(example_installed)}
@@ -107,6 +108,7 @@ def test_example_package_registers_its_experiment_by_entry_point(
     assert {"ope", "tre", "sre", "realtime", "vot-supervised"} <= {r[0] for r in rows}
 
 
+@pytest.mark.slow
 def test_example_module_registers_by_plugin_option(toy_root: Path, tmp_path: Path) -> None:
     module = EXAMPLE / "stt_ncc" / "plugin.py"
     proc = run_cli("run", "--trackers", "ncc", "--set", "ncc.search=3", "--dataset", "toy",

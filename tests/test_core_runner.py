@@ -69,6 +69,7 @@ def test_timing_excludes_decoding(toy_registry: Registry,
     assert abs(fps["toy-hd"] / fps["toy"] - 1) < 0.25, fps
 
 
+@pytest.mark.slow
 def test_raising_tracker_is_recorded_and_the_run_goes_on(toy_root: Path, tmp_path: Path) -> None:
     proc = run_cli("run", "--trackers", "toy-raise,toy-static", "--dataset", "toy", "--root",
                    str(toy_root), "--results", str(tmp_path), "--plugin", str(TOY_PLUGIN),
@@ -162,6 +163,7 @@ def test_same_tracker_under_two_names_gives_the_same_boxes(toy_registry: Registr
         assert f.read_bytes() == (tmp_path / "toy" / "toy-walk-twin" / f.name).read_bytes()
 
 
+@pytest.mark.slow
 def test_jobs_2_equals_jobs_1(toy_registry: Registry, toy_root: Path, tmp_path: Path) -> None:
     _run(toy_registry, toy_root, tmp_path / "one", ["toy-walk", "toy-static"], jobs=1)
     _run(toy_registry, toy_root, tmp_path / "two", ["toy-walk", "toy-static"], jobs=2)
@@ -171,6 +173,7 @@ def test_jobs_2_equals_jobs_1(toy_registry: Registry, toy_root: Path, tmp_path: 
     assert m["jobs"] == 2 and m["threads_per_job"] == max(1, (os.cpu_count() or 1) // 2)
 
 
+@pytest.mark.slow
 def test_kill_9_then_rerun_gives_the_same_files(toy_registry: Registry, toy_root: Path,
                                                 tmp_path: Path) -> None:
     toy_registry.load_dataset("toy", toy_root)  # generate the frames before timing anything
@@ -212,6 +215,7 @@ def test_unavailable_tracker_is_reported_and_never_started(toy_registry: Registr
     assert not summary.unavailable and summary.outcomes and not summary.failed
 
 
+@pytest.mark.slow
 def test_unavailable_tracker_on_the_command_line(toy_root: Path, tmp_path: Path) -> None:
     common = ("--dataset", "toy", "--root", str(toy_root), "--plugin", str(TOY_PLUGIN),
               "--results", str(tmp_path), "--quiet")

@@ -80,6 +80,7 @@ def test_without_dask_one_clear_line(monkeypatch: pytest.MonkeyPatch) -> None:
         DaskExecutor()
 
 
+@pytest.mark.slow
 def test_own_local_cluster_gives_the_local_files(toy_registry: Registry, toy_root: Path,
                                                  tmp_path: Path,
                                                  local: dict[str, bytes]) -> None:
@@ -99,6 +100,7 @@ def test_own_local_cluster_gives_the_local_files(toy_registry: Registry, toy_roo
         assert info["threads"] == 1 and info["concurrent_per_host"] == 2 and info["host"]
 
 
+@pytest.mark.slow
 def test_worker_killed_mid_job_is_retried(toy_registry: Registry, toy_root: Path,
                                           tmp_path: Path, cluster: object,
                                           local: dict[str, bytes]) -> None:
@@ -138,6 +140,7 @@ def test_worker_killed_mid_job_is_retried(toy_registry: Registry, toy_root: Path
         spy.close()
 
 
+@pytest.mark.slow
 def test_scheduler_lost_then_rerun_resumes(toy_registry: Registry, toy_root: Path,
                                            tmp_path: Path, cluster: object,
                                            local: dict[str, bytes],
@@ -331,6 +334,7 @@ def test_frames_missing_on_the_workers(toy_registry: Registry, toy_root: Path, t
                       progress=False, executor=ex)
 
 
+@pytest.mark.slow
 def test_serial_timing_never_overlaps_on_a_host(toy_registry: Registry, toy_root: Path,
                                                 tmp_path: Path, cluster: object) -> None:
     with DaskExecutor(cluster.scheduler_address, plugins=PLUGINS, timing="serial") as ex:
@@ -349,6 +353,7 @@ def test_serial_timing_never_overlaps_on_a_host(toy_registry: Registry, toy_root
     assert m["executor"]["concurrent_per_host"] == 1
 
 
+@pytest.mark.slow
 def test_a_hung_tracker_is_killed_on_its_worker_and_the_run_goes_on(
         toy_registry: Registry, toy_root: Path, tmp_path: Path, cluster: object) -> None:
     with distributed.Client(cluster, set_as_default=False) as spy:

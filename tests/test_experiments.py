@@ -205,6 +205,7 @@ def _run(reg: Registry, ds: Dataset, results: Path, trackers: list[str], exp: ob
                          plugins=[str(TOY_PLUGIN)], **kw)
 
 
+@pytest.mark.slow
 def test_tre_runs_resume_and_report(toy_registry: Registry, moving: Dataset,
                                     tmp_path: Path) -> None:
     summary = _run(toy_registry, moving, tmp_path, ["toy-walk", "toy-static"], TRE())
@@ -248,9 +249,25 @@ def test_sre_runs_start_from_perturbed_boxes(toy_registry: Registry, moving: Dat
     assert len(found["toy-static"].runs["m0"]) == 12
 
 
+def _assert_seen_follows_the_clock(times: np.ndarray, seen: np.ndarray, fps: float) -> None:
+    """Realtime.execute's rule, on the stored seconds: frame k is processed iff the tracker is
+    free before frame k + 1 arrives (free: when the last processed frame, started at its
+    arrival or when the tracker was free, finished). A tie within the 7 decimals the file
+    keeps may go either way."""
+    period = 1.0 / fps
+    assert seen[0] and np.isnan(times[~seen]).all() and np.isfinite(times[seen]).all()
+    free = times[0]
+    for k in range(1, len(seen)):
+        due = (k + 1) * period
+        if abs(free - due) > 1e-6:
+            assert seen[k] == (free < due), (k, free, due)
+        if seen[k]:
+            free = max(free, k * period) + times[k]
+
+
 def test_realtime_misses_frames_and_replays_exactly(toy_registry: Registry, moving: Dataset,
                                                     tmp_path: Path) -> None:
-    # toy-sleep takes 10 ms per update: at 200 FPS (5 ms) it sees about every other frame
+    # toy-sleep takes 10 ms per update: at 200 FPS (5 ms) it sees every other frame at most
     exp = Realtime(200.0)
     _run(toy_registry, moving, tmp_path, ["toy-sleep", "toy-walk"], exp,
          overrides={"toy-sleep": {"delay": 0.01}})
@@ -260,10 +277,22 @@ def test_realtime_misses_frames_and_replays_exactly(toy_registry: Registry, movi
     def path(tracker: str, suffix: str = "") -> Path:
         return store.run_path("moving", tracker, "m0", "realtime-200fps", 1, suffix)
 
-    seen = read_seen(path("toy-sleep", "_seen"), len(seq))
-    assert 0.1 < seen.mean() < 0.7 and seen[0]  # sleeps overrun on a busy machine: not > 0.7
-    times = read_times(path("toy-sleep", "_time"))
-    assert np.isnan(times[~seen]).all() and np.isfinite(times[seen]).all()
+    # Which frames each tracker saw follows from its stored times, whatever the machine's
+    # speed (how many it sees here is the benchmark's: benchmarks/bench_realtime.py)
+    seen_share: dict[str, list[float]] = {"toy-sleep": [], "toy-walk": []}
+    for tracker_name, share in seen_share.items():
+        for s in moving.sequences:
+            seen = read_seen(store.run_path("moving", tracker_name, s.name, exp.folder, 1,
+                                            "_seen"), len(s))
+            times = read_times(store.run_path("moving", tracker_name, s.name, exp.folder, 1,
+                                              "_time"))
+            _assert_seen_follows_the_clock(times, seen, exp.fps)
+            share.append(float(seen.mean()))
+            if tracker_name == "toy-sleep":
+                # the override reached the tracker: a 10 ms sleep is never shorter, i.e. 2
+                # frames, so after frame 0 it never sees two frames in a row
+                assert (times[seen][1:] >= 0.01).all() and seen[1:].any()
+                assert not (seen[1:-1] & seen[2:]).any(), seen.astype(int)
     stored = read_boxes(path("toy-walk"))
     # replaying with the stored flags and times gives the stored boxes, whatever the clock
     from stt_bench.execution.jobs import _seed_everything, job_seed
@@ -277,7 +306,10 @@ def test_realtime_misses_frames_and_replays_exactly(toy_registry: Registry, movi
     result, _ = evaluate_experiment(moving, tmp_path, exp)
     assert result.experiment == "real-time at 200 FPS"
     seen_col = result.extra_columns["Frames seen (%)"]
-    assert seen_col["toy-walk"] > 70 and 10 < seen_col["toy-sleep"] < 70  # walk: microseconds
+    for tracker_name, share in seen_share.items():  # the mean over sequences of the files
+        assert seen_col[tracker_name] == pytest.approx(100 * np.mean(share))
+    assert seen_col["toy-sleep"] <= 100 * (1 + 20) / 40  # frame 0, then every other at most
+    assert seen_col["toy-walk"] > seen_col["toy-sleep"]  # microseconds against 10 ms
 
 
 def test_vot_supervised_fails_reinitialises_and_reports(toy_registry: Registry,

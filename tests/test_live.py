@@ -125,19 +125,105 @@ def test_file_boxes_equal_image_folder_and_track_frames(clip: Clip) -> None:
     assert all(b.time >= a.time for a, b in zip(live, live[1:], strict=False))
 
 
-def test_realtime_drops_frames_that_come_while_the_tracker_is_busy(clip: Clip) -> None:
+def _lockstep(frames: list[np.ndarray], per_update: int) -> tuple[object, Tracker]:
+    """A camera whose frames arrive while the tracker works, ``per_update`` of them during
+    each ``init`` / ``update`` and none otherwise, and the tracker that lets them in: which
+    frames the real-time mode drops then depends on its policy alone, not on the clock.
+    The tracker moves its box 1 px right per update, so boxes tell updates apart."""
+    import threading
+
+    from stt_bench.live.sources import Source
+
+    class Lockstep(Source):
+        kind = "camera"  # live: delivered as they come, not paced
+
+        def __init__(self) -> None:
+            super().__init__("lockstep", None, None)
+            self.cond = threading.Condition()
+            self.allowed = 1  # frame 0 is there at the start
+            self.returned = self.calls = 0
+
+        def read(self) -> np.ndarray | None:
+            with self.cond:
+                self.calls += 1  # the decoder is back: the frame it read last is published
+                self.cond.notify_all()
+                self.cond.wait_for(lambda: self.returned < min(self.allowed, len(frames))
+                                   or self.returned >= len(frames), timeout=10)
+                if self.returned >= min(self.allowed, len(frames)):
+                    return None  # the end (or a stuck test: the stream stops)
+                self.returned += 1
+                return frames[self.returned - 1]
+
+        def arrive(self) -> None:
+            """Let the next ``per_update`` frames in; return once they are all published."""
+            with self.cond:
+                self.allowed += per_update
+                self.cond.notify_all()
+                target = min(self.allowed, len(frames))
+                assert self.cond.wait_for(lambda: self.calls > target, timeout=10)
+
+    class Releaser(Tracker):
+        def __init__(self, source: Lockstep) -> None:
+            super().__init__()
+            self.source = source
+
+        def init(self, image: np.ndarray, box: np.ndarray) -> None:
+            self.box = np.asarray(box, dtype=float)
+            self.source.arrive()
+
+        def update(self, image: np.ndarray) -> np.ndarray:
+            self.source.arrive()
+            self.box = self.box + [1, 0, 0, 0]
+            return self.box
+
+    source = Lockstep()
+    return source, Releaser(source)
+
+
+@pytest.mark.parametrize("per_update", [1, 3, 7])
+def test_realtime_takes_the_newest_frame_and_drops_those_that_came_while_busy(
+        clip: Clip, per_update: int) -> None:
+    """Deterministic, whatever the machine's speed: frames arrive only while the tracker is
+    busy, ``per_update`` per update. With 1 it sees every frame; with k it takes every k-th
+    (the newest), drops the k - 1 before it, and still takes the last frame of the stream."""
+    source, tracker = _lockstep(clip.decoded, per_update)
+    results = list(track(source, tracker, clip.boxes[0], realtime=True))
+    assert [r.frame for r in results] == list(range(N))  # every frame reported once, in order
+    tracked = [r.frame for r in results if not r.skipped]
+    expected = list(range(0, N, per_update))
+    assert tracked == expected + ([N - 1] if expected[-1] != N - 1 else [])
+    by_frame = {r.frame: r for r in results}
+    for n_updates, (a, b) in enumerate(zip(tracked, tracked[1:], strict=False)):
+        done = by_frame[a].time + by_frame[a].e2e
+        for d in range(a + 1, b + 1):  # all of them arrived while the tracker was busy on a
+            assert by_frame[a].time <= by_frame[d].time <= done + 1e-6, (a, d)
+        for d in range(a + 1, b):  # dropped: they report a's box and nothing of their own
+            r = by_frame[d]
+            assert r.skipped and r.latency is None and r.e2e is None and r.image is None
+            assert r.confidence is None
+            np.testing.assert_array_equal(r.box, by_frame[a].box)
+        np.testing.assert_allclose(by_frame[b].box, clip.boxes[0] + [n_updates + 1, 0, 0, 0])
+        np.testing.assert_array_equal(by_frame[b].image, clip.decoded[b])
+    summary = summarize(results)
+    assert summary.frames == N and summary.tracked == len(tracked)
+    assert summary.skipped == N - len(tracked)
+
+
+def test_realtime_file_plays_at_its_rate_and_drops_frames_while_busy(clip: Clip) -> None:
+    """The mp4 as a 30 fps camera and a tracker 3x too slow for it (0.1 s per update). Only
+    what follows from the clocks is asserted (the figures, e.g. how many of the 40 frames it
+    tracks and how long it takes here, are printed by benchmarks/bench_realtime.py)."""
     start = time.monotonic()
     results = list(track(clip.mp4, Sleeper(0.1), clip.boxes[0], realtime=True))
     wall = time.monotonic() - start
     assert [r.frame for r in results] == list(range(N))  # every frame reported once, in order
     tracked = [r.frame for r in results if not r.skipped]
-    # 40 frames at 30 fps last 1.33 s; 0.1 s per update allows at most ~15 of them
-    assert tracked[0] == 0 and 5 <= len(tracked) <= 16, tracked
-    assert all(b - a >= 2 for a, b in zip(tracked[1:], tracked[2:], strict=False)), tracked
-    assert 1.2 < wall < 4.0
-    # the file plays at its rate: frame k arrives k / 30 s after frame 0
+    # frame 0 holds the initial box; the end of the file waits behind the newest frame
+    assert tracked[0] == 0 and tracked[-1] == N - 1, tracked
+    # the file plays at its rate: frame k arrives k / 30 s after frame 0, so it lasts 1.3 s
     times = np.array([r.time for r in results]) - results[0].time
     assert np.all(times >= np.arange(N) / FPS - 1e-6)
+    assert wall >= (N - 1) / FPS
     last = None
     for r in results:
         if r.skipped:
@@ -145,18 +231,38 @@ def test_realtime_drops_frames_that_come_while_the_tracker_is_busy(clip: Clip) -
             np.testing.assert_array_equal(r.box, last)
         else:
             last = r.box
+    updates = [r for r in results if not r.skipped and r.frame > 0]
+    # time.sleep is never shorter than asked, and the updates run one after another between
+    # the first frame's arrival and the last box: at most one update per 0.1 s of session
+    assert all(r.latency >= 0.1 for r in updates)
+    span = max(r.time + r.e2e for r in results if not r.skipped) - results[0].time
+    busy = sum(r.latency for r in updates)
+    assert 0.1 * len(updates) <= busy <= span + 1e-3
+    # it never waits for a frame while one is there (idle: the 33 ms to frame 1 and the
+    # moments between updates; half the session is a margin a loaded machine cannot eat)
+    assert busy >= 0.5 * span, (busy, span)
+    # 40 frames come in 1.3 s and 39 updates need 3.9 s: frames are dropped (unless decoding
+    # a 320x240 frame took the tracker's 0.1 s, a hundred times what it takes)
+    assert len(tracked) < N
     summary = summarize(results)
     assert summary.frames == N and summary.skipped == N - len(tracked)
-    assert 95 <= summary.latency_ms[0] <= 200
+    assert summary.latency_ms[0] >= 100.0
     assert summary.e2e_ms[0] >= summary.latency_ms[0] - 1.0
 
 
-def test_realtime_with_a_fast_tracker_sees_nearly_every_frame(clip: Clip) -> None:
-    # 30 fps: 33 ms per frame leaves the decoder room on a loaded 2-core machine (at 60 fps a
-    # niced run beside two busy trackers saw 31 of 40 frames)
+def test_realtime_paces_an_image_folder_at_the_given_fps(clip: Clip) -> None:
+    """``fps=`` sets a folder's camera rate. How many frames a fast tracker sees at 30 fps
+    depends on the machine (benchmarks/bench_realtime.py prints it); that it sees every
+    frame when each arrives after the last update is the lockstep test above."""
     results = list(track(clip.pngs, Sleeper(0.0), clip.boxes[0], realtime=True, fps=30))
     assert [r.frame for r in results] == list(range(N))
-    assert sum(not r.skipped for r in results) >= 0.8 * N  # the machine is shared
+    times = np.array([r.time for r in results]) - results[0].time
+    assert np.all(times >= np.arange(N) / 30 - 1e-6)
+    tracked = [r.frame for r in results if not r.skipped]
+    assert tracked[0] == 0 and tracked[-1] == N - 1
+    for r in results:
+        if not r.skipped:
+            np.testing.assert_array_equal(r.image, clip.decoded[r.frame])
 
 
 def test_max_frames_and_init_box_function(clip: Clip) -> None:
@@ -249,9 +355,17 @@ def test_cli_realtime_jsonl_reports_skipped_frames(tmp_path: Path, clip: Clip) -
     lines = [json.loads(ln) for ln in jsonl.read_text().splitlines()]
     assert [d["frame"] for d in lines] == list(range(N))
     skipped = [d for d in lines if d["skipped"]]
-    assert N - 16 <= len(skipped) <= N - 5
+    tracked = [d for d in lines if not d["skipped"]]
+    assert tracked[0]["frame"] == 0 and tracked[-1]["frame"] == N - 1
     assert all(d["latency_ms"] is None and d["e2e_ms"] is None and d["confidence"] is None
                for d in skipped)
+    # --set reached the tracker: every update slept 0.1 s (a sleep is never shorter), one
+    # after another within the session; so a 30 fps file (40 frames in 1.3 s) drops frames
+    updates = tracked[1:]
+    assert all(d["latency_ms"] >= 100.0 for d in updates)
+    span_ms = 1e3 * (tracked[-1]["time"] - lines[0]["time"]) + tracked[-1]["e2e_ms"]
+    assert 100.0 * len(updates) <= sum(d["latency_ms"] for d in updates) <= span_ms + 1.0
+    assert skipped
 
 
 def test_cli_one_line_errors(tmp_path: Path, clip: Clip,
@@ -311,6 +425,7 @@ def _roots(tmp_path: Path, clip: Clip, rows: str | None = None) -> tuple[Path, P
     return images.parent, video.parent
 
 
+@pytest.mark.slow
 def test_video_sequence_loads_reads_and_runs_like_the_image_folder(tmp_path: Path,
                                                                    clip: Clip) -> None:
     image_root, video_root = _roots(tmp_path, clip)

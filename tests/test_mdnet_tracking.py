@@ -59,6 +59,7 @@ def fast_params() -> OursParams:
                       n_bbreg=200)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backbone", ["mobilenetv2", "vggm"])
 def test_tracks_synthetic_textured_target(fast_params: OursParams, backbone: str) -> None:
     _, gt = _sequence()
@@ -95,6 +96,7 @@ def test_roi_geometry_follows_the_feature_map() -> None:
         assert np.allclose(rois, np.r_[lo + shift_lo, hi + shift_hi])
 
 
+@pytest.mark.slow
 def test_deterministic_under_seed(fast_params: OursParams) -> None:
     from stt_mdnet.tracker import MDNetTracker
 

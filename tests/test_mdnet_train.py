@@ -47,6 +47,7 @@ def _params(**kw: object) -> OursParams:
     return OursParams(**base)  # type: ignore[arg-type]
 
 
+@pytest.mark.slow
 def test_train_writes_weights_log_and_resumes(tmp_path: Path) -> None:
     from stt_mdnet.train import train
 
@@ -85,6 +86,7 @@ def test_fc_only_training_keeps_conv(tmp_path: Path) -> None:
     assert not torch.allclose(trained["fc4.0.weight"], start["fc4.0.weight"], atol=1e-5)
 
 
+@pytest.mark.slow
 def test_l2sp_keeps_the_shared_layers_near_their_start(tmp_path: Path) -> None:
     from stt_mdnet.train import train
 
@@ -130,6 +132,7 @@ def test_training_on_the_imagenet_backbone_learns_fc_only(tmp_path: Path) -> Non
         load_shared(out)
 
 
+@pytest.mark.slow
 def test_train_evaluates_against_random_control(tmp_path: Path) -> None:
     import cv2
     from stt_mdnet.train import train

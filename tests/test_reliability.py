@@ -20,6 +20,7 @@ def _cli(toy_root: Path, results: Path, *args: str) -> object:
                    str(results), "--plugin", str(TOY_PLUGIN), *args)
 
 
+@pytest.mark.slow
 def test_a_crash_names_its_frame_and_run_json_says_what_happened(toy_root: Path,
                                                                  tmp_path: Path) -> None:
     proc = _cli(toy_root, tmp_path, "--trackers", "toy-raise,toy-static")
@@ -69,6 +70,7 @@ def test_a_misspelt_sequence_lists_the_real_ones() -> None:
         ds.select(["Crosing"])
 
 
+@pytest.mark.slow
 def test_report_warns_when_fps_came_from_concurrent_jobs(toy_root: Path, tmp_path: Path) -> None:
     proc = _cli(toy_root, tmp_path, "--trackers", "toy-static", "--jobs", "2", "--quiet")
     assert proc.returncode == 0, proc.stderr
@@ -78,6 +80,7 @@ def test_report_warns_when_fps_came_from_concurrent_jobs(toy_root: Path, tmp_pat
     assert proc.returncode == 2 and "--timing serial on this machine is --jobs 1" in proc.stderr
 
 
+@pytest.mark.slow
 def test_help_and_report_never_import_torch_or_the_runner(toy_root: Path, tmp_path: Path) -> None:
     import subprocess
     import sys
@@ -96,6 +99,7 @@ def test_help_and_report_never_import_torch_or_the_runner(toy_root: Path, tmp_pa
     assert proc.stdout.strip().splitlines()[-1] == "[]", proc.stdout + proc.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("how", "jobs"), [("hang", 1), ("exit", 1), ("hang", 2)])
 def test_a_hung_or_dying_tracker_is_killed_and_the_run_goes_on(toy_root: Path, tmp_path: Path,
                                                                how: str, jobs: int) -> None:
@@ -117,6 +121,7 @@ def test_a_hung_or_dying_tracker_is_killed_and_the_run_goes_on(toy_root: Path, t
                                     "concurrent_per_host": jobs}
 
 
+@pytest.mark.slow
 def test_a_run_over_the_sequence_timeout_is_killed(toy_registry: Registry, toy_root: Path,
                                                    tmp_path: Path) -> None:
     from stt_bench.datasets.base import Dataset
@@ -132,6 +137,7 @@ def test_a_run_over_the_sequence_timeout_is_killed(toy_registry: Registry, toy_r
     assert not (tmp_path / "toy" / "toy-sleep" / "toy00.txt").exists()
 
 
+@pytest.mark.slow
 def test_a_leaking_tracker_is_killed_at_the_memory_limit(toy_root: Path, tmp_path: Path) -> None:
     import re
 
@@ -151,6 +157,7 @@ def test_a_leaking_tracker_is_killed_at_the_memory_limit(toy_root: Path, tmp_pat
     assert manifest["memory_limit_mib"] == 500 and "used more than" in manifest["failed"]["toy01"]
 
 
+@pytest.mark.slow
 def test_the_default_memory_limit_is_written_down(toy_root: Path, tmp_path: Path) -> None:
     from stt_bench.execution.executors.watchdog import default_memory_limit
 
@@ -161,6 +168,7 @@ def test_the_default_memory_limit_is_written_down(toy_root: Path, tmp_path: Path
     assert manifest["timeouts"] == {"frame_s": 300.0, "sequence_s": None}
 
 
+@pytest.mark.slow
 def test_a_second_run_into_the_same_folder_is_refused(toy_root: Path, tmp_path: Path) -> None:
     from stt_bench.results.store import RunLock
 
@@ -236,6 +244,7 @@ def test_bad_frames_have_defined_outcomes(tmp_path: Path) -> None:
         list(FramePrefetcher(seq))
 
 
+@pytest.mark.slow
 def test_report_on_another_datasets_results_suggests_it(toy_root: Path, tmp_path: Path) -> None:
     _cli(toy_root, tmp_path, "--trackers", "toy-static", "--quiet")
     proc = run_cli("report", "--results", str(tmp_path))  # default dataset: stt-synth

@@ -129,6 +129,7 @@ def _stats(out: Path) -> dict[str, tuple[int, int]]:
             for p in sorted(out.iterdir()) if p.suffix in (".png", ".pdf", ".mp4")}
 
 
+@pytest.mark.slow
 def test_a_second_report_redraws_only_the_figures_whose_data_changed(tmp_path: Path) -> None:
     import os
 
