@@ -12,6 +12,12 @@ from stt_mdnet.config import OursParams
 from stt_mdnet.weights import load_shared, random_shared
 
 
+@pytest.fixture(autouse=True)
+def _own_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Training on a frozen backbone keeps feature maps under $STT_BENCH_CACHE: a test's own."""
+    monkeypatch.setenv("STT_BENCH_CACHE", str(tmp_path / "cache"))
+
+
 @dataclass
 class _Seq:
     name: str
@@ -120,6 +126,8 @@ def test_training_on_the_imagenet_backbone_learns_fc_only(tmp_path: Path) -> Non
     trained = load_shared(out, net.shared_shapes(), params.backbone_id)
     start = random_shared(0, net)
     assert not torch.allclose(trained["fc4.0.weight"], start["fc4.0.weight"], atol=1e-5)
+    # its feature maps were computed once, into the cache
+    assert list((tmp_path / "cache" / "mdnet-features").rglob("*.npz"))
     # the frozen ImageNet blocks did not move (they are shared by every network)
     from stt_backbones import FrozenMobileNetV2
 

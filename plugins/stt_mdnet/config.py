@@ -251,6 +251,13 @@ class MDNetParams:
     pre_n_cycles: int = 1000
     #: train conv1-3 too ("conv,fc"); "fc" keeps the conv layers at their initial values
     pre_ft_layers: Literal["conv,fc", "fc"] = "conv,fc"
+    #: on a frozen backbone, compute each (frame, jitter scale) feature map once and keep it
+    #: fp16 on disk ($STT_BENCH_CACHE or ~/.cache/stt-bench, mdnet-features/); see
+    #: stt_mdnet.feature_cache. False = one conv pass per frame and iteration, as RT-MDNet
+    pre_feature_cache: bool = True
+    #: the cache's scale jitter: 1.1^e with e on this many evenly spaced levels in [-2, 2]
+    #: (RT-MDNet's e = clip(3 N(0,1), -2, 2) rounded to the nearest level)
+    pre_cache_scales: int = 5
     #: more datasets whose sequences become domains too: comma-separated NAME or NAME:ROOT,
     #: e.g. ``stt-stills,otb:/data/OTB100``
     pre_extra_datasets: str = ""
@@ -282,6 +289,8 @@ class MDNetParams:
             raise ValueError(f"pre_eval_seeds: {exc}") from None
         if self.pre_l2sp < 0:
             raise ValueError(f"pre_l2sp must be >= 0 (0 = off), got {self.pre_l2sp}")
+        if self.pre_cache_scales < 1:
+            raise ValueError(f"pre_cache_scales must be >= 1, got {self.pre_cache_scales}")
         if self.n_samples < self.top_k or self.top_k < 1:
             raise ValueError(f"need 1 <= top_k <= n_samples, got {self.top_k}, {self.n_samples}")
 

@@ -9,6 +9,14 @@ Gradients are summed over ``pre_seqbatch`` domains, clipped at ``grad_clip``, th
 (lr ``pre_lr``, momentum, weight decay on every parameter; ``pre_l2sp`` > 0 adds a pull of the
 shared layers towards their starting values, L2-SP).
 
+On a frozen backbone (MobileNetV2 always, VGG-M with ``pre_ft_layers=fc``) and with
+``pre_feature_cache`` on, the conv pass is not repeated: each (frame, jitter scale) has one
+fixed scene, the box covering every padded sample the sampler can draw around that frame's box,
+whose feature map is computed once and kept fp16 on disk (stt_mdnet.feature_cache); the RoIs
+are pooled from it. The jitter exponent clip(3 N(0,1), -2, 2) is rounded to the nearest of
+``pre_cache_scales`` levels in [-2, 2]. With the cache off, one conv pass per frame and
+iteration on the union of that iteration's negatives, with the continuous jitter (RT-MDNet).
+
 Files written beside ``out`` (``X.pt``): ``X.pt`` (conv1-fc5, fp16, official key layout),
 ``X.ckpt`` (everything needed to resume: all branches, momentum, rng states, counters),
 ``X.csv`` (one row per domain iteration), ``X.loss.png``, and when ``pre_eval_root`` is set,
@@ -31,7 +39,9 @@ import numpy as np
 import torch
 
 from stt_bench.contract import command_line, parse_seeds, plot_log, write_rows
+from stt_mdnet import feature_cache as fcache
 from stt_mdnet.config import MDNetParams
+from stt_mdnet.feature_cache import Entry, FeatureCache
 from stt_mdnet.losses import binary_loss, focal_loss, instance_loss
 from stt_mdnet.network import MDNet
 from stt_mdnet.sampling import gen_samples
@@ -42,19 +52,23 @@ __all__ = ["Domain", "collect_domains", "train"]
 
 @dataclasses.dataclass
 class Domain:
-    """One training sequence: frame getter, usable frame indices and boxes."""
+    """One training sequence: frame getter, usable frame indices and boxes; ``ident(i)``
+    names frame i without decoding it (path, size, mtime) for the feature cache, or is None
+    (then the cache digests the frame's pixels)."""
 
     name: str
     frame: Any  # callable(i) -> RGB uint8
     boxes: np.ndarray
     usable: np.ndarray
+    ident: Any = None  # callable(i) -> str | None
 
 
 def collect_domains(dataset: Any, min_frames: int = 2) -> list[Domain]:
     """Domains from a stt_bench Dataset (or any iterable of Sequence-like objects).
 
     As RT-MDNet's ImageNet-VID preparation: frames without a box, with a box under 4 px or
-    larger than half the image in both width and height are not used.
+    larger than half the image in both width and height are not used; so rows of NaN (the
+    target out of view) never become training frames.
     """
     out = []
     for seq in dataset:
@@ -65,13 +79,16 @@ def collect_domains(dataset: Any, min_frames: int = 2) -> list[Domain]:
             ok &= ~((gt[:, 2] > size[0] / 2) & (gt[:, 3] > size[1] / 2))
         usable = np.flatnonzero(ok)
         if len(usable) >= min_frames:
-            out.append(Domain(seq.name, seq.frame, gt, usable))
+            frames = getattr(seq, "frames", None)
+            ident = None if frames is None else (
+                lambda i, fr=frames: fcache.frame_identity(fr, i))
+            out.append(Domain(seq.name, seq.frame, gt, usable, ident))
     return out
 
 
 class _Trainer:
     def __init__(self, domains: list[Domain], out: Path, params: MDNetParams, seed: int,
-                 progress: bool) -> None:
+                 progress: bool, cache: FeatureCache | None | str = "auto") -> None:
         from stt_mdnet.tracker import MDNetTracker
 
         self.domains = domains
@@ -88,6 +105,23 @@ class _Trainer:
         for block in self.net.conv_modules():
             for t in block.parameters():
                 t.requires_grad_(self.train_conv)
+        # frozen conv layers: their feature maps are computed once (module docstring)
+        self.cache: FeatureCache | None = None
+        if not self.train_conv and params.pre_feature_cache:
+            self.cache = (FeatureCache(fcache.cache_root() / fcache.SUBDIR) if cache == "auto"
+                          else cache if isinstance(cache, FeatureCache) else None)
+        if self.cache is not None:
+            n = params.pre_cache_scales
+            self.levels = np.linspace(-2.0, 2.0, n) if n > 1 else np.zeros(1)
+            self.cache_prefix = "|".join([
+                f"backbone={params.backbone_id}",
+                f"weights={fcache.weights_digest(self.net.conv_modules())}",
+                f"feat_scale={params.feat_scale!r}", f"conv_bf16={bool(params.conv_bf16)}",
+                f"channels_last={bool(params.channels_last)}",
+                f"img_size={params.img_size}", f"padding={params.padding!r}",
+                f"crop_quantum={params.crop_quantum}",
+                f"receptive_field={params.receptive_field!r}",
+                f"cover={self._cover_factors()!r}", f"min_size={params.sample_min_size!r}"])
         named = [(n, t) for n, t in self.net.named_parameters() if t.requires_grad]
         self.params = [t for _, t in named]
         self.momentum = [torch.zeros_like(t) for t in self.params]
@@ -142,7 +176,83 @@ class _Trainer:
             self.perms[d] = perm
         return picked
 
+    def _cover_factors(self) -> tuple[float, float]:
+        """(largest centre shift / mean box side, largest side growth) over the samplers."""
+        p = self.p
+        return (max(p.pre_trans_pos, p.pre_trans_neg),
+                max(p.pre_scale_pos, p.pre_scale_neg) * p.pre_aspect)
+
+    def _cover(self, box: np.ndarray, wh: tuple[int, int]) -> np.ndarray:
+        """The union of every padded sample gen_samples can draw around ``box`` (its
+        centre clip to the frame included): the fixed scene of the cached maps."""
+        p = self.p
+        trans, grow = self._cover_factors()
+        ms = p.sample_min_size
+        img = np.asarray(wh, dtype=np.float64)
+        centre = box[:2] + box[2:] / 2
+        shift = trans * box[2:].mean()
+        side = np.clip(box[2:] * grow, ms, np.maximum(ms, img - ms))
+        half = side * (0.5 + (p.padding - 1.0) / 2.0)
+        lo = np.clip(centre - shift, 0, img) - half
+        hi = np.clip(centre + shift, 0, img) + half
+        return np.concatenate([lo, hi - lo])
+
+    def _scene_map(self, dom: Domain, i: int, level: float) -> Entry:
+        """The cached (frame, scale) scene, computed and stored on a miss."""
+        assert self.cache is not None
+        box = dom.boxes[i]
+        ident = dom.ident(i) if dom.ident is not None else None
+        image = None
+        if ident is None:
+            image = dom.frame(i)
+            ident = fcache.pixels_identity(image)
+        key = (f"{self.cache_prefix}|frame={ident}|box={[float(v) for v in box]!r}"
+               f"|jitter={self.p.jitter_scale_base!r}^{float(level)!r}")
+        entry = self.cache.get(key)
+        if entry is None:
+            if image is None:
+                image = dom.frame(i)
+            wh = (int(image.shape[1]), int(image.shape[0]))
+            jitter = self.p.jitter_scale_base ** float(level)
+            geo = self.geo
+            sc = geo._scene(self._cover(box, wh), box[2:], jitter)
+            with torch.no_grad():
+                fmap = geo._conv(geo._to_tensor([geo._crop(image, sc)]))
+            entry = Entry(fmap, sc.origin, sc.ratio, sc.size, wh)
+            self.cache.put(key, entry)  # fp16 from here on, whether the cache was warm or not
+        return entry
+
+    def _batch_cached(self, d: int) -> tuple[torch.Tensor, torch.Tensor]:
+        from stt_mdnet.tracker import _Scene
+
+        p, dom, geo = self.p, self.domains[d], self.geo
+        pos_f, neg_f = [], []
+        for i in self._frames(d):
+            e = float(np.clip(3 * self.rng.standard_normal(), -2, 2))
+            level = float(self.levels[np.argmin(np.abs(self.levels - e))])
+            entry = self._scene_map(dom, i, level)
+            box = dom.boxes[i]
+            wh = entry.img_wh
+            geo.img_wh = wh
+            pos = gen_samples("gaussian", box, p.pre_batch_pos, self.rng, wh, p.pre_trans_pos,
+                              p.pre_scale_pos, p.pre_aspect, overlap=p.pre_overlap_pos,
+                              min_size=p.sample_min_size)
+            neg = gen_samples("uniform", box, p.pre_batch_neg, self.rng, wh, p.pre_trans_neg,
+                              p.pre_scale_neg, p.pre_aspect, overlap=p.pre_overlap_neg,
+                              min_size=p.sample_min_size)
+            if len(pos) == 0 or len(neg) == 0:
+                continue
+            sc = _Scene(entry.origin, entry.ratio, entry.size)
+            both = geo._pool(entry.fmap.float(), np.concatenate([pos, neg]), sc)
+            pos_f.append(both[:len(pos)])
+            neg_f.append(both[len(pos):])
+        if not pos_f:
+            return torch.zeros(0, self.net.in_dim), torch.zeros(0, self.net.in_dim)
+        return torch.cat(pos_f), torch.cat(neg_f)
+
     def _batch(self, d: int) -> tuple[torch.Tensor, torch.Tensor]:
+        if self.cache is not None:
+            return self._batch_cached(d)
         p, dom, geo = self.p, self.domains[d], self.geo
         pos_f, neg_f = [], []
         for i in self._frames(d):
@@ -350,4 +460,7 @@ def train(dataset: Any, out: Path, params: MDNetParams, seed: int = 0,
              "multi-domain training loss")
     summary = {"iterations": tr.k, "training_time_s": round(tr.elapsed, 1),
                "eval": tr.eval_rows, "best_auc": tr.best_auc}
+    if tr.cache is not None:
+        summary["feature_cache"] = {"folder": str(tr.cache.folder), "hits": tr.cache.hits,
+                                    "misses": tr.cache.misses, "bad_entries": tr.cache.bad}
     out.with_suffix(".json").write_text(json.dumps({**meta, **summary}, indent=2) + "\n")
