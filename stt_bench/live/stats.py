@@ -13,17 +13,19 @@ from stt_bench.live.session import LiveResult
 __all__ = ["LiveStats", "LiveSummary", "summarize"]
 
 
-def _percentiles(values: list[float]) -> tuple[float, float, float]:
+def _percentiles(values: list[float]) -> tuple[float, float, float, float]:
+    """p50, p95, p99 and the worst, in ms: a controller waits for the worst frame too."""
     if not values:
-        return (math.nan, math.nan, math.nan)
-    p = np.percentile(np.asarray(values) * 1e3, [50, 95, 99])
-    return (float(p[0]), float(p[1]), float(p[2]))
+        return (math.nan, math.nan, math.nan, math.nan)
+    ms = np.asarray(values) * 1e3
+    p = np.percentile(ms, [50, 95, 99])
+    return (float(p[0]), float(p[1]), float(p[2]), float(ms.max()))
 
 
 @dataclass
 class LiveSummary:
-    """Frames seen / tracked / skipped and latency percentiles (ms) of the updates
-    (frame 0's ``init`` is reported on its own)."""
+    """Frames seen / tracked / skipped and latency percentiles and maxima (ms) of the
+    updates (frame 0's ``init`` is reported on its own)."""
 
     source: str
     frames: int
@@ -31,12 +33,12 @@ class LiveSummary:
     skipped: int
     seconds: float  # first capture to last box
     init_ms: float
-    latency_ms: tuple[float, float, float]  # p50, p95, p99 of the tracker's update time
-    e2e_ms: tuple[float, float, float]  # p50, p95, p99 of capture -> box
+    latency_ms: tuple[float, ...]  # p50, p95, p99, max of the tracker's update time
+    e2e_ms: tuple[float, ...]  # p50, p95, p99, max of capture -> box
 
     def format(self) -> str:
-        def trio(v: tuple[float, float, float]) -> str:
-            return "p50 {:.1f} / p95 {:.1f} / p99 {:.1f} ms".format(*v)
+        def trio(v: tuple[float, ...]) -> str:
+            return "p50 {:.1f} / p95 {:.1f} / p99 {:.1f} / max {:.1f} ms".format(*v)
 
         rate = self.tracked / self.seconds if self.seconds > 0 else math.nan
         return (f"{self.source}: {self.frames} frames, {self.tracked} tracked, "
