@@ -222,10 +222,22 @@ class _Trainer:
             self.cache.put(key, entry)  # fp16 from here on, whether the cache was warm or not
         return entry
 
+    def _samples(self, box: np.ndarray, wh: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """One frame's positives (gaussian around ``box``) and negatives (uniform), drawn
+        from the trainer's random stream."""
+        p = self.p
+        pos = gen_samples("gaussian", box, p.pre_batch_pos, self.rng, wh, p.pre_trans_pos,
+                          p.pre_scale_pos, p.pre_aspect, overlap=p.pre_overlap_pos,
+                          min_size=p.sample_min_size)
+        neg = gen_samples("uniform", box, p.pre_batch_neg, self.rng, wh, p.pre_trans_neg,
+                          p.pre_scale_neg, p.pre_aspect, overlap=p.pre_overlap_neg,
+                          min_size=p.sample_min_size)
+        return pos, neg
+
     def _batch_cached(self, d: int) -> tuple[torch.Tensor, torch.Tensor]:
         from stt_mdnet.tracker import _Scene
 
-        p, dom, geo = self.p, self.domains[d], self.geo
+        dom, geo = self.domains[d], self.geo
         pos_f, neg_f = [], []
         for i in self._frames(d):
             e = float(np.clip(3 * self.rng.standard_normal(), -2, 2))
@@ -234,12 +246,7 @@ class _Trainer:
             box = dom.boxes[i]
             wh = entry.img_wh
             geo.img_wh = wh
-            pos = gen_samples("gaussian", box, p.pre_batch_pos, self.rng, wh, p.pre_trans_pos,
-                              p.pre_scale_pos, p.pre_aspect, overlap=p.pre_overlap_pos,
-                              min_size=p.sample_min_size)
-            neg = gen_samples("uniform", box, p.pre_batch_neg, self.rng, wh, p.pre_trans_neg,
-                              p.pre_scale_neg, p.pre_aspect, overlap=p.pre_overlap_neg,
-                              min_size=p.sample_min_size)
+            pos, neg = self._samples(box, wh)
             if len(pos) == 0 or len(neg) == 0:
                 continue
             sc = _Scene(entry.origin, entry.ratio, entry.size)
@@ -260,12 +267,7 @@ class _Trainer:
             box = dom.boxes[i]
             wh = (image.shape[1], image.shape[0])
             geo.img_wh = wh
-            pos = gen_samples("gaussian", box, p.pre_batch_pos, self.rng, wh, p.pre_trans_pos,
-                              p.pre_scale_pos, p.pre_aspect, overlap=p.pre_overlap_pos,
-                              min_size=p.sample_min_size)
-            neg = gen_samples("uniform", box, p.pre_batch_neg, self.rng, wh, p.pre_trans_neg,
-                              p.pre_scale_neg, p.pre_aspect, overlap=p.pre_overlap_neg,
-                              min_size=p.sample_min_size)
+            pos, neg = self._samples(box, wh)
             if len(pos) == 0 or len(neg) == 0:
                 continue
             jitter = p.jitter_scale_base ** float(np.clip(3 * self.rng.standard_normal(), -2, 2))
