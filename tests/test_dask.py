@@ -3,6 +3,7 @@ killed mid-job, the scheduler lost, a plugin only the client can import, serial 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -46,9 +47,9 @@ def _box_files(results: Path) -> dict[str, bytes]:
             for p in sorted(results.rglob("*.txt")) if not p.name.endswith("_time.txt")}
 
 
-@pytest.fixture(scope="module")
-def cluster() -> Iterator[object]:
-    """Two worker processes of one thread each, shared by the tests of this file."""
+@contextlib.contextmanager
+def _local_cluster() -> Iterator[object]:
+    """Two worker processes of one thread each."""
     import dask
 
     # as DaskExecutor's own LocalCluster (the nanny's default environment would also leak
@@ -56,6 +57,22 @@ def cluster() -> Iterator[object]:
     with dask.config.set(LOCAL_CLUSTER_CONFIG), \
             distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                      dashboard_address=None, silence_logs=logging.ERROR) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def cluster() -> Iterator[object]:
+    """The cluster the tests of this file share."""
+    with _local_cluster() as c:
+        yield c
+
+
+@pytest.fixture
+def lone_cluster() -> Iterator[object]:
+    """A cluster of its own, for a test that kills both workers: whether and when the nannies
+    bring them back is Dask's business, and the shared cluster's other tests need not wait
+    on it."""
+    with _local_cluster() as c:
         yield c
 
 
@@ -299,8 +316,9 @@ def stt_bench_trackers():
 
 
 def test_a_job_that_kills_every_worker_is_a_failed_run(toy_registry: Registry, toy_root: Path,
-                                                        tmp_path: Path, cluster: object,
+                                                        tmp_path: Path, lone_cluster: object,
                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    cluster = lone_cluster
     plugin = tmp_path / "crashing.py"
     plugin.write_text(CRASHING_PLUGIN)
     monkeypatch.setenv("STT_BENCH_TEST_CLIENT_PID", str(os.getpid()))
@@ -309,14 +327,10 @@ def test_a_job_that_kills_every_worker_is_a_failed_run(toy_registry: Registry, t
     reg = Registry([*PLUGINS, str(plugin)], entry_point_plugins=False, env=False)
     seq = reg.load_dataset("toy", toy_root)["toy00"]
     results = tmp_path / "results"
-    try:
-        with DaskExecutor(cluster.scheduler_address, plugins=[*PLUGINS, str(plugin)]) as ex, \
-                pytest.warns(RuntimeWarning, match="crash failed on toy00: KilledWorker"):
-            summary = run_benchmark(reg, Dataset("toy", [seq]), ["toy-static", "crash"],
-                                    results, progress=False, executor=ex)
-    finally:
-        with distributed.Client(cluster, set_as_default=False) as spy:
-            spy.wait_for_workers(2, timeout=60)
+    with DaskExecutor(cluster.scheduler_address, plugins=[*PLUGINS, str(plugin)]) as ex, \
+            pytest.warns(RuntimeWarning, match="crash failed on toy00: KilledWorker"):
+        summary = run_benchmark(reg, Dataset("toy", [seq]), ["toy-static", "crash"],
+                                results, progress=False, executor=ex)
     assert [o.tracker for o in summary.failed] == ["crash"]
     assert (results / "toy" / "toy-static" / "toy00.txt").is_file()
     assert "killed its Dask worker" in (results / "toy" / "crash" / "toy00.error.txt").read_text()
