@@ -88,10 +88,7 @@ class Registry:
             for ref in (r for r in os.environ[ENV_PLUGINS].split(os.pathsep) if r):
                 self._register(f"plugin {ref!r} (from {ENV_PLUGINS})",
                                lambda r=ref: _import_plugin(r), ref, "")
-        self._trackers: dict[str, TrackerSpec] | None = None
-        self._datasets: dict[str, DatasetSpec] | None = None
-        self._commands: dict[str, CommandSpec] | None = None
-        self._experiments: dict[str, ExperimentSpec] | None = None
+        self._found: dict[str, dict[str, Any]] = {}  # hook -> its specs, collected once
 
     def _warn(self, message: str) -> None:
         self.problems.append(message)
@@ -116,6 +113,12 @@ class Registry:
             name = f"{name}@{getattr(module, '__file__', id(module))}"
         self.pm.register(module, name=name)
         self.versions[name] = version or str(getattr(module, "__version__", ""))
+
+    def _specs(self, hook_name: str) -> dict[str, Any]:
+        """The specs of ``hook_name``, collected on first use."""
+        if hook_name not in self._found:
+            self._found[hook_name] = self._collect(hook_name)
+        return self._found[hook_name]
 
     def _collect(self, hook_name: str) -> dict[str, Any]:
         expected, kind = _HOOKS[hook_name]
@@ -148,9 +151,7 @@ class Registry:
     # --- trackers ----------------------------------------------------------------------
 
     def trackers(self) -> dict[str, TrackerSpec]:
-        if self._trackers is None:
-            self._trackers = self._collect("stt_bench_trackers")
-        return self._trackers
+        return self._specs("stt_bench_trackers")
 
     def tracker_spec(self, name: str) -> TrackerSpec:
         specs = self.trackers()
@@ -171,9 +172,7 @@ class Registry:
     # --- datasets ----------------------------------------------------------------------
 
     def datasets(self) -> dict[str, DatasetSpec]:
-        if self._datasets is None:
-            self._datasets = self._collect("stt_bench_datasets")
-        return self._datasets
+        return self._specs("stt_bench_datasets")
 
     def dataset_spec(self, name: str) -> DatasetSpec:
         specs = self.datasets()
@@ -189,9 +188,7 @@ class Registry:
     # --- experiments -------------------------------------------------------------------
 
     def experiments(self) -> dict[str, ExperimentSpec]:
-        if self._experiments is None:
-            self._experiments = self._collect("stt_bench_experiments")
-        return self._experiments
+        return self._specs("stt_bench_experiments")
 
     def experiment_spec(self, name: str) -> ExperimentSpec:
         specs = self.experiments()
@@ -216,9 +213,7 @@ class Registry:
 
     def commands(self) -> dict[str, CommandSpec]:
         """The actions plugins add to the command line, by their words ("dataset generate")."""
-        if self._commands is None:
-            self._commands = self._collect("stt_bench_cli_commands")
-        return self._commands
+        return self._specs("stt_bench_cli_commands")
 
 
 def _with_source(spec: Any, plugin: str, version: str | None) -> Any:
