@@ -1,10 +1,10 @@
 """Cross-check stt_bench.evaluation.vot against vot-toolkit 0.9.0's own supervised analysis.
 
 vot-toolkit depends on opencv-python, which must never go into the project's venv (it would
-replace our opencv-contrib cv2), so it lives in a side venv:
+replace our opencv-contrib cv2), so it lives in a side venv inside the checkout (git-ignored),
+pinned by .ci/vot-toolkit-requirements.txt:
 
-    python3 -m venv /work/venv-vot
-    /work/venv-vot/bin/pip install vot-toolkit==0.9.0 attributee==0.1.9
+    make vot-venv      # builds .venv-vot
 
 What it does (deterministic: everything comes from ``--seed``, default 13):
 
@@ -25,11 +25,11 @@ What it does (deterministic: everything comes from ``--seed``, default 13):
 
 Run (about 20-40 s, most of it the toolkit's numba compilation):
 
-    .venv/bin/python benchmarks/vot_crosscheck.py --vot-python /work/venv-vot/bin/python
+    .venv/bin/python benchmarks/vot_crosscheck.py
 
 Regenerate the test fixture (inputs as file text + the toolkit's numbers):
 
-    .venv/bin/python benchmarks/vot_crosscheck.py --vot-python /work/venv-vot/bin/python \\
+    .venv/bin/python benchmarks/vot_crosscheck.py \\
         --write-fixture tests/data/vot_reference.json
 
 The same file, run by the side venv's python with ``--vot-side-overlaps IN OUT``, is the
@@ -50,8 +50,13 @@ from typing import Any
 
 import numpy as np
 
-from stt_bench.results import vot_files as vf
+try:
+    from stt_bench.results import vot_files as vf
+except ImportError:  # the side venv runs this file in its --vot-side-overlaps mode only
+    vf = None  # type: ignore[assignment]
 
+#: The side venv ``make vot-venv`` builds, relative to this checkout.
+DEFAULT_VOT_PYTHON = Path(__file__).resolve().parents[1] / ".venv-vot" / "bin" / "python"
 TRACKER = "simulated"
 EXPERIMENT = "baseline"
 SKIP = 5
@@ -405,8 +410,9 @@ def differences(ours: dict[str, Any], ref: dict[str, Any]) -> dict[str, float]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--vot-python", default="/work/venv-vot/bin/python",
-                        help="python of the venv that has vot-toolkit 0.9.0")
+    parser.add_argument("--vot-python", default=str(DEFAULT_VOT_PYTHON),
+                        help="python of the venv that has vot-toolkit 0.9.0 "
+                             "(default: the checkout's .venv-vot)")
     parser.add_argument("--seed", type=int, default=13)
     parser.add_argument("--write-fixture", type=Path, help="write inputs + reference here")
     parser.add_argument("--json-out", type=Path, help="write the comparison here too")

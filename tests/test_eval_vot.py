@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -16,11 +15,11 @@ import pytest
 from stt_bench.evaluation import vot as va
 from stt_bench.results import vot_files as vf
 from stt_bench.results.store import ResultStore
+from tests.vot_side import VOT_PYTHON, needs_vot
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
 FIXTURE = TESTS / "data" / "vot_reference.json"
-VOT_PYTHON = Path(os.environ.get("STT_VOT_PYTHON", "/work/venv-vot/bin/python"))
 TOL = 1e-6
 
 GT = [0.0, 0.0, 10.0, 10.0]
@@ -284,8 +283,7 @@ def test_matches_vot_toolkit_reference(tmp_path: Path) -> None:
     assert ref["cumulative_failures"] > 0 and ref["ar"]["delta"]["failures"] == 0
 
 
-@pytest.mark.skipif(not VOT_PYTHON.exists(), reason=f"no vot-toolkit side venv at {VOT_PYTHON} "
-                    "(see benchmarks/vot_crosscheck.py)")
+@needs_vot
 def test_live_crosscheck_with_vot_toolkit(tmp_path: Path) -> None:
     out = tmp_path / "crosscheck.json"
     proc = subprocess.run([sys.executable, str(REPO / "benchmarks" / "vot_crosscheck.py"),

@@ -26,6 +26,7 @@ from stt_bench.contract.tracker import TrackerUnavailable, build_params  # noqa:
 from stt_bench.registry import Registry  # noqa: E402
 from tests.conftest import REPO  # noqa: E402
 from tests.targets import translating_sequence  # noqa: E402
+from tests.vot_side import VOT_CLI, needs_vot  # noqa: E402
 
 if importlib.util.find_spec("stt_trax") is None:  # until the entry point is installed
     sys.path.insert(0, str(REPO / "plugins"))
@@ -427,18 +428,14 @@ def test_child_environment_expands_and_drops_trax_plumbing(monkeypatch) -> None:
         TraxParams(env=("nothing",))
 
 
-VOT_PYTHON = Path(os.environ.get("STT_VOT_PYTHON", "/work/venv-vot/bin/python"))
-
-
-@pytest.mark.skipif(not (VOT_PYTHON.parent / "vot").exists(),
-                    reason=f"no vot-toolkit side venv at {VOT_PYTHON.parent}")
+@needs_vot
 def test_vot_toolkit_runs_our_server(tmp_path: Path) -> None:
     """vot-toolkit's own `vot test` (its synthetic sequence, file images) against serve."""
     ini = tmp_path / "trackers.ini"
     ini.write_text("[stt_mosse]\nlabel = stt-bench mosse-np\nprotocol = trax\n"
                    f"command = {sys.executable} -m stt_bench.trax.serve --tracker mosse-np\n"
                    "timeout = 60\n")
-    proc = subprocess.run([str(VOT_PYTHON.parent / "vot"), "--registry", str(ini), "test",
+    proc = subprocess.run([str(VOT_CLI), "--registry", str(ini), "test",
                            "stt_mosse"], capture_output=True, text=True, timeout=240,
                           cwd=tmp_path)
     output = proc.stdout + proc.stderr
