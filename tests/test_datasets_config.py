@@ -10,7 +10,13 @@ import pytest
 import stt_bench
 from stt_bench.datasets import builtin
 from stt_bench.datasets.base import DatasetError
-from stt_bench.datasets.config import config_path, load_config, require_root, resolve_root
+from stt_bench.datasets.config import (
+    BUILTIN,
+    config_path,
+    load_config,
+    require_root,
+    resolve_root,
+)
 from stt_bench.datasets.listing import describe_datasets
 from stt_bench.registry import Registry
 from tests.test_datasets_otb import write_seq
@@ -146,7 +152,7 @@ root = "{tmp_path / 'endo'}"
 precision_threshold = 30
 ''')
     specs = {s.name: s for s in builtin.stt_bench_datasets()}
-    assert set(specs) == {"otb", "stt", "vot", "my-endovis"}
+    assert set(specs) == {*BUILTIN, "my-endovis"}
     assert specs["stt"].precision_threshold == 50.0
     assert specs["otb"].precision_threshold == specs["vot"].precision_threshold == 20.0
     assert specs["my-endovis"].precision_threshold == 30.0
@@ -180,7 +186,7 @@ def test_broken_config_keeps_the_builtins(tmp_path: Path,
                                           monkeypatch: pytest.MonkeyPatch) -> None:
     path = write_config(tmp_path, monkeypatch, "[x\n")
     reg = registry()
-    assert set(reg.datasets()) == {"otb", "stt", "vot"} and reg.problems == []
+    assert set(reg.datasets()) == set(BUILTIN) and reg.problems == []
     with pytest.raises(DatasetError, match=f"{path}: invalid TOML"):
         reg.load_dataset("otb", tmp_path)
     rows = {r["name"]: r for r in describe_datasets(reg)}
@@ -203,7 +209,7 @@ root = "{tmp_path / 'missing'}"
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # listing collects notes instead of warning
         rows = {r["name"]: r for r in describe_datasets(registry())}
-    assert list(rows) == ["gone", "otb", "stt", "vot"]
+    assert list(rows) == sorted({"gone", *BUILTIN})
     otb = rows["otb"]
     assert otb["available"] and otb["sequences"] == 2 and otb["frames"] == 5
     assert otb["root"] == str(tmp_path / "otbroot") and otb["root_from"].startswith("config")

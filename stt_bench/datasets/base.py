@@ -31,6 +31,9 @@ class Sequence:
     inclusive frame intervals (relative to this sequence's first frame) never used to start a
     run (TRE).
     ``start_frame`` is the number of the first frame in the original video (OTB ranges).
+    ``absent`` marks the frames the benchmark itself flags as target absent (GOT-10k's
+    ``cover.label`` 0, LaSOT's full occlusion or out of view), where its protocol leaves them
+    out; None where the layout has no such flags (a NaN ground-truth row is absent too).
     """
 
     name: str
@@ -44,6 +47,7 @@ class Sequence:
     subset: str | None = None
     aliases: tuple[str, ...] = ()
     meta: dict[str, Any] = field(default_factory=dict)
+    absent: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.ground_truth.shape[0])
@@ -83,6 +87,9 @@ class Dataset:
     splits: dict[str, list[str]] = field(default_factory=dict)  # "train"/"test" -> names
     root: Path | None = None
     description: str = ""
+    #: Where the ground truth past frame 1 is withheld (GOT-10k and TrackingNet test sets):
+    #: one line saying so and where results are scored instead; "" when it is public.
+    withheld: str = ""
 
     def __len__(self) -> int:
         return len(self.sequences)
@@ -153,7 +160,7 @@ class Dataset:
             attribute_names=dict(self.attribute_names),
             subsets={k: [n for n in v if n in kept] for k, v in self.subsets.items()},
             splits={k: [n for n in v if n in kept] for k, v in self.splits.items()},
-            root=self.root, description=self.description,
+            root=self.root, description=self.description, withheld=self.withheld,
         )
 
 

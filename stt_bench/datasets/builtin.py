@@ -1,4 +1,6 @@
-"""The built-in datasets plugin: ``otb``, ``stt``, ``vot`` and every datasets.toml entry.
+"""The built-in datasets plugin: ``otb``, ``stt``, ``vot``, the public benchmarks' layouts
+(``got10k``, ``lasot``, ``trackingnet``, ``uav123``, ``nfs``, ``tc128``, ``dtb70`` and their
+variants) and every datasets.toml entry.
 
 It registers through the same ``stt_bench_datasets`` hook (and entry point group) that a
 third-party package uses. Roots are resolved when a dataset is loaded (see
@@ -27,13 +29,25 @@ DESCRIPTIONS: dict[str, str] = {
     "otb": "OTB layout (folders with groundtruth_rect*.txt); OTB-100 table built in; 20 px",
     "stt": "STT surgical tool tracking layout (1920x1080, 8 attributes, subsets); 50 px",
     "vot": "VOT layout (groundtruth.txt, polygons -> axis-aligned boxes, 0-based); 20 px",
+    "got10k": "GOT-10k val (val/list.txt, groundtruth.txt, cover.label); AO / SR protocol",
+    "got10k-test": "GOT-10k test (first box only; ground truth withheld: `stt-bench pack`)",
+    "lasot": "LaSOT's 280 test videos (<class>/<class>-<n>/ or flat); lasot preset; 20 px",
+    "lasot-ext": "LaSOT layout, every video found (LaSOT-ext's 150); lasot preset; 20 px",
+    "trackingnet": "TrackingNet TEST (first box only; ground truth withheld: `stt-bench pack`)",
+    "trackingnet-train": "TrackingNet TRAIN_<i>/ chunks (anno/, frames/<seq>/0.jpg); 20 px",
+    "uav123": "UAV123 (anno/UAV123, data_seq/UAV123, config sub-sequences); 20 px",
+    "uav20l": "UAV20L (anno/UAV20L, data_seq/UAV123, whole videos); 20 px",
+    "nfs": "NfS 30 FPS (<seq>/30/<seq>.txt, 240 FPS boxes thinned 8:1); 20 px",
+    "nfs240": "NfS 240 FPS (<seq>/240/<seq>.txt); 20 px",
+    "tc128": "Temple Color 128 (<seq>_gt.txt, <seq>_frames.txt, img/); 20 px",
+    "dtb70": "DTB70 (groundtruth_rect.txt, img/, attributes.txt); 20 px",
 }
 
 
 def load_layout(layout: str, root: Path, *, name: str, precision_threshold: float,
                 attributes: Path | None = None, description: str = "",
                 otb100_table: bool = True) -> Dataset:
-    """Load ``root`` with one of the three layouts."""
+    """Load ``root`` with one of the layouts (OTB, STT, VOT or a public benchmark's)."""
     if layout == "otb":
         from stt_bench.datasets.otb import load_otb
 
@@ -50,7 +64,14 @@ def load_layout(layout: str, root: Path, *, name: str, precision_threshold: floa
 
         return load_vot(root, name=name, precision_threshold=precision_threshold,
                         attributes=attributes, description=description)
-    raise DatasetError(f"unknown dataset layout {layout!r}; expected otb, stt or vot")
+    from stt_bench.datasets.benchmarks import LAYOUT_LOADERS
+
+    if layout in LAYOUT_LOADERS:
+        loader, options = LAYOUT_LOADERS[layout]
+        return loader(root, name=name, precision_threshold=precision_threshold,
+                      attributes=attributes, description=description, **options)
+    raise DatasetError(f"unknown dataset layout {layout!r}; expected otb, stt, vot or one of "
+                       f"{', '.join(LAYOUT_LOADERS)}")
 
 
 def _load(name: str, root: Path | None) -> Dataset:

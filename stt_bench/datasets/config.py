@@ -15,7 +15,7 @@ The config file maps names to a layout and a root; an entry named like a built-i
     root = "/data/OTB100"
 
     [my-endovis]
-    layout = "otb"                 # otb, stt or vot
+    layout = "otb"                 # otb, stt, vot or a benchmark's (lasot, got10k, ...)
     root = "~/data/endovis"        # relative paths: relative to this file's folder
     precision_threshold = 30       # px; default: the layout's (otb 20, stt 50, vot 20)
     attributes = "table.csv"       # optional dataset-wide attribute table (relative to root)
@@ -47,8 +47,13 @@ __all__ = [
 
 CONFIG_ENV = "STT_BENCH_CONFIG"
 DATA_ENV = "STT_BENCH_DATA"
-LAYOUT_THRESHOLDS: dict[str, float] = {"otb": 20.0, "stt": 50.0, "vot": 20.0}
-BUILTIN = ("otb", "stt", "vot")  # built-in names; their layout is their name
+#: the public benchmarks' layouts (stt_bench.datasets.benchmarks), each a built-in name too
+BENCHMARK_LAYOUTS = ("got10k", "got10k-test", "lasot", "lasot-ext", "trackingnet",
+                     "trackingnet-train", "uav123", "uav20l", "nfs", "nfs240", "tc128", "dtb70")
+LAYOUT_THRESHOLDS: dict[str, float] = {"otb": 20.0, "stt": 50.0, "vot": 20.0,
+                                       **{name: 20.0 for name in BENCHMARK_LAYOUTS}}
+BUILTIN = ("otb", "stt", "vot", *BENCHMARK_LAYOUTS)  # built-in names; layout = the name
+_LAYOUT_WORDS = ", ".join(f'"{name}"' for name in LAYOUT_THRESHOLDS)
 _KEYS = {"layout", "root", "precision_threshold", "attributes", "description", "otb100_table"}
 
 
@@ -109,9 +114,9 @@ def _entry(path: Path, name: str, table: Any) -> DatasetEntry:
     default_layout = name if name in BUILTIN else None
     layout = table.get("layout", default_layout)
     if layout is None:
-        raise DatasetError(f"{where}: no layout; expected layout = \"otb\", \"stt\" or \"vot\"")
+        raise DatasetError(f"{where}: no layout; expected layout = one of {_LAYOUT_WORDS}")
     if layout not in LAYOUT_THRESHOLDS:
-        raise DatasetError(f"{where}: layout {layout!r}; expected \"otb\", \"stt\" or \"vot\"")
+        raise DatasetError(f"{where}: layout {layout!r}; expected one of {_LAYOUT_WORDS}")
     if default_layout is not None and layout != default_layout:
         raise DatasetError(f"{where}: the built-in dataset {name!r} has layout {name!r}, not "
                            f"{layout!r}; give this entry another name")

@@ -16,9 +16,11 @@ from stt_bench.boxes import invalid
 from stt_bench.datasets.base import Dataset
 from stt_bench.evaluation.metrics import (
     OP_THRESHOLDS,
+    as_misses,
     count_greater,
     count_leq,
     frame_errors,
+    left_out,
     prepare_boxes,
 )
 from stt_bench.evaluation.presets import (
@@ -192,6 +194,8 @@ class DatasetIndex:
     attr_codes: list[str]
     attr_rows: dict[str, list[int]]
     subset_rows: dict[str, list[int]]
+    #: each sequence's benchmark-flagged absent frames (None: no flags)
+    absent: list[np.ndarray | None] = field(default_factory=list)
 
     @classmethod
     def build(cls, dataset: Dataset, preset: str | Preset = "otb",
@@ -215,6 +219,8 @@ class DatasetIndex:
                        for a in attr_codes},
             subset_rows={k: sorted(pos[n] for n in {dataset.resolve(m) for m in v} if n in pos)
                          for k, v in dataset.subsets.items()},
+            absent=[None if s.absent is None else np.asarray(s.absent, dtype=bool)
+                    for s in dataset],
         )
 
 
@@ -334,6 +340,7 @@ class _Segments:
 
     preds: list[np.ndarray]  # the run's boxes, padded to its ground truth
     gts: list[np.ndarray]  # the ground truth from the run's start on
+    absents: list[np.ndarray | None]  # the absent flags from the run's start on
     owner: list[int]  # the row of the tracker's sequence each segment belongs to
     own_rows: list[int]  # rows the tracker gave (before padding)
     padded: dict[str, int]  # sequence -> rows added to its short results
@@ -344,7 +351,7 @@ def _segments(index: DatasetIndex, tname: str, rows: list[int],
     """Every run as a segment; a short run is padded by the preset's rule (and said, with a
     :class:`PaddingWarning`), a run longer than its ground truth is a ValueError."""
     p, names, gts = index.preset, index.names, index.gts
-    out = _Segments([], [], [], [], {})
+    out = _Segments([], [], [], [], [], {})
     for local_row, i in enumerate(rows):
         for start, pr in chosen[i]:
             n_gt = len(gts[i]) - start
@@ -368,6 +375,8 @@ def _segments(index: DatasetIndex, tname: str, rows: list[int],
                               PaddingWarning, stacklevel=4)
             out.preds.append(pr)
             out.gts.append(gts[i][start:])
+            flags = index.absent[i] if i < len(index.absent) else None
+            out.absents.append(None if flags is None else flags[start:])
             out.owner.append(local_row)
     return out
 
@@ -409,6 +418,13 @@ def _sequence_curves(index: DatasetIndex, tname: str, segments: _Segments,
     invalid_boxes = int((invalid(pred) & own).sum())
     prepared = prepare_boxes(pred, gt, p, starts=starts, label=tname)
     iou, cle, ncle = frame_errors(prepared, gt, p)
+    flags = None
+    if any(a is not None for a in segments.absents):
+        flags = np.concatenate([np.zeros(len(g), dtype=bool) if a is None else a
+                                for a, g in zip(segments.absents, segments.gts, strict=True)])
+    miss, drop = left_out(p, gt, flags)
+    for mask in (miss, drop):
+        iou, cle, ncle = as_misses(mask, iou, cle, ncle)
     owner = np.asarray(segments.owner, dtype=np.intp)
     # OPE has one segment per sequence (owner is 0..S-1): no pooling needed
     one_each = n_seg == s_count
@@ -421,7 +437,10 @@ def _sequence_curves(index: DatasetIndex, tname: str, segments: _Segments,
         return out
 
     lengths = np.bincount(owner, weights=seg_len, minlength=s_count).astype(np.intp)
-    denom = np.maximum(lengths, 1)[:, None].astype(np.float64)
+    scored = seg_len if drop is None else seg_len - np.bincount(seg, weights=drop,
+                                                                minlength=n_seg)
+    totals = np.bincount(owner, weights=scored, minlength=s_count)
+    denom = np.maximum(totals, 1)[:, None].astype(np.float64)
     hits = np.bincount(seg, weights=(cle <= thr), minlength=n_seg)
     return _Curves(
         success=pooled(count_greater(iou, seg, n_seg, p.success_thresholds)) / denom,

@@ -79,6 +79,8 @@ def index_digest(index: DatasetIndex) -> str:
         h.update(repr((s.name, tuple(s.aliases), s.start_frame)).encode())
     for gt in index.gts:
         h.update(np.ascontiguousarray(gt).tobytes())
+    for flags in index.absent:  # the benchmark's absent frames change the lasot scores
+        h.update(b"-" if flags is None else np.packbits(flags).tobytes() + b"|")
     return h.hexdigest()
 
 

@@ -89,6 +89,30 @@ def frame_errors(pred: np.ndarray, gt: np.ndarray, preset: str | Preset = "otb"
     return iou, cle, ncle
 
 
+def left_out(preset: str | Preset, gt: np.ndarray, absent: np.ndarray | None
+             ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The frames the preset scores as misses, and those it drops from the frame total
+    (None: none), from the benchmark's absent flags and the NaN ground-truth rows."""
+    p = preset_named(preset)
+    miss = None
+    if p.absent == "miss" and absent is not None and np.any(absent):
+        miss = np.asarray(absent, dtype=bool)
+    drop = None
+    if p.nan_gt == "drop":
+        nan_rows = np.isnan(np.asarray(gt, dtype=np.float64)).any(axis=1)
+        drop = nan_rows if nan_rows.any() else None
+    return miss, drop
+
+
+def as_misses(mask: np.ndarray | None, iou: np.ndarray, cle: np.ndarray, ncle: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The frames of ``mask`` made misses for every threshold (IoU -1, centre errors inf)."""
+    if mask is None or not mask.any():
+        return iou, cle, ncle
+    return (np.where(mask, -1.0, iou), np.where(mask, np.inf, cle),
+            np.where(mask, np.inf, ncle))
+
+
 # ----------------------------------------------------------------------------- curves
 
 def count_greater(values: np.ndarray, seg: np.ndarray, n_seg: int,
@@ -112,10 +136,12 @@ def count_leq(values: np.ndarray, seg: np.ndarray, n_seg: int,
 
 
 def sequence_curves(pred: np.ndarray, gt: np.ndarray, preset: str | Preset = "otb",
-                    precision_threshold: float = 20.0) -> dict[str, np.ndarray | float]:
+                    precision_threshold: float = 20.0, absent: np.ndarray | None = None
+                    ) -> dict[str, np.ndarray | float]:
     """Success, precision and normalized-precision curves of one sequence.
 
-    ``pred`` must have as many rows as ``gt`` (use :func:`evaluate` for padding rules).
+    ``pred`` must have as many rows as ``gt`` (use :func:`evaluate` for padding rules);
+    ``absent`` flags the frames the benchmark marks target absent (see :class:`Preset`).
     Returns the three curves, their thresholds and the sequence's AUC and precision score.
     """
     p = preset_named(preset)
@@ -125,8 +151,11 @@ def sequence_curves(pred: np.ndarray, gt: np.ndarray, preset: str | Preset = "ot
         raise ValueError(f"expected {gt.shape[0]} boxes, got {pred.shape[0]}")
     prepared = prepare_boxes(pred, gt, p)
     iou, cle, ncle = frame_errors(prepared, gt, p)
+    miss, drop = left_out(p, gt, absent)
+    for mask in (miss, drop):
+        iou, cle, ncle = as_misses(mask, iou, cle, ncle)
     seg = np.zeros(len(gt), dtype=np.intp)
-    n = max(len(gt), 1)
+    n = max(len(gt) - (int(drop.sum()) if drop is not None else 0), 1)
     pthr = precision_thresholds(precision_threshold)
     succ = count_greater(iou, seg, 1, p.success_thresholds)[0] / n
     prec = count_leq(cle, seg, 1, pthr)[0] / n

@@ -44,7 +44,11 @@ class Preset:
     OTB; pytracking pads zeros after its repair step). ``repair_before_force``: the repair
     runs on the tracker's own boxes and frame 1 is replaced afterwards (the order of
     ``calcSeqErrRobust.m`` and pytracking; it matters only when frame 2 is bad and the saved
-    frame 1 is not the ground truth).
+    frame 1 is not the ground truth). ``absent``: what a frame the benchmark flags as
+    target absent (:attr:`Sequence.absent`) counts as ("keep": scored like any frame; "miss":
+    a miss in every curve, still counted, as LaSOT's toolkit removes it from the hits but
+    divides by the whole length). ``nan_gt``: "drop" leaves NaN ground-truth frames out of
+    the counts and the frame total (got10k-toolkit's UAV123); "keep" scores them.
     """
 
     name: str
@@ -59,6 +63,8 @@ class Preset:
     success_thresholds: np.ndarray = field(repr=False, compare=False)
     pad: Literal["nan", "zero"] = "nan"
     repair_before_force: bool = False
+    absent: Literal["keep", "miss"] = "keep"
+    nan_gt: Literal["keep", "drop"] = "keep"
 
 
 PRESETS: dict[str, Preset] = {
@@ -92,6 +98,23 @@ PRESETS: dict[str, Preset] = {
         force_first=True, repair="zero", reject=True, iou_valid="all4", center_valid="all4",
         invalid_center=math.inf, iou_form="plus_one", success_thresholds=np.arange(0, 1.05, 0.05),
         pad="zero", repair_before_force=True,
+    ),
+    "lasot": Preset(
+        name="lasot",
+        description="LaSOT toolkit (official): OTB rules (frame 1 = GT, NaN/w<=0/h<=0 -> "
+                    "previous box, +1-pixel IoU), absent frames (full occlusion, out of view) "
+                    "a miss in every curve over the whole length; normalised precision at 0.20",
+        force_first=True, repair="otb", reject=False, iou_valid="all4", center_valid="all4",
+        invalid_center=-1.0, iou_form="plus_one", success_thresholds=matlab_colon(0, 0.05, 1),
+        repair_before_force=True, absent="miss",
+    ),
+    "got10k-uav": Preset(
+        name="got10k-uav",
+        description="got10k-toolkit ExperimentUAV123: the got10k rules, NaN ground-truth "
+                    "frames left out of the counts and the frame total",
+        force_first=True, repair="none", reject=False, iou_valid="none", center_valid="none",
+        invalid_center=-1.0, iou_form="eps", success_thresholds=np.linspace(0, 1, 21),
+        nan_gt="drop",
     ),
 }
 
