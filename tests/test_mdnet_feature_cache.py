@@ -18,6 +18,7 @@ from tests.test_mdnet_train import _dataset, _params
 def _run(tmp_path: Path, cache: FeatureCache | None | str, n: int = 6,
          **kw: object) -> tuple[_Trainer, list[float]]:
     torch.manual_seed(0)  # dropout masks
+    kw.setdefault("pre_bank_slots", 0)  # the maps themselves (the bank: test_mdnet_bank.py)
     tr = _Trainer(collect_domains(_dataset()), tmp_path / "x.pt",
                   _params(pre_ft_layers="fc", **kw), 0, False, cache=cache)
     return tr, [tr.step_domain(k % 3)["loss"] for k in range(n)]

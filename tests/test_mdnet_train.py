@@ -48,7 +48,8 @@ def _dataset(n_domains: int = 3, n_frames: int = 4) -> list[_Seq]:
 
 def _params(**kw: object) -> OursParams:
     base = dict(weights="random", backbone="vggm", pre_batch_frames=2, pre_batch_pos=8,
-                pre_batch_neg=16, pre_seqbatch=2, pre_lr=1e-3, pre_ckpt_every_s=1e9)
+                pre_batch_neg=16, pre_seqbatch=2, pre_lr=1e-3, pre_ckpt_every_s=1e9,
+                pre_val_count=0)
     base.update(kw)
     return OursParams(**base)  # type: ignore[arg-type]
 
@@ -165,7 +166,7 @@ def test_train_evaluates_against_random_control(tmp_path: Path) -> None:
     assert summary["domains"] == 3 and summary["iterations"] == 3
     rows = out.with_suffix(".eval.csv").read_text().splitlines()
     assert rows[0] == "elapsed_s,iteration,auc,control_auc"
-    assert len(rows) == 1 + 3  # control, start, final
+    assert len(rows) == 1 + 2  # control (which is also the untrained start), final
     assert out.with_suffix(".best.pt").exists() and out.with_suffix(".eval.png").exists()
     # one row per (checkpoint, sequence, seed), for paired comparisons afterwards; each
     # evaluated checkpoint is kept beside the weights (k = domain iterations so far)
@@ -173,8 +174,8 @@ def test_train_evaluates_against_random_control(tmp_path: Path) -> None:
     assert runs[0] == "elapsed_s,iteration,weights,sequence,seed,auc"
     assert [r.split(",")[2:5] for r in runs[1:3]] == [["control", "Toy", "3"],
                                                        ["control", "Toy", "4"]]
-    assert len(runs) == 1 + 3 * 2
-    assert (tmp_path / "ev.k0.pt").exists() and (tmp_path / "ev.k3.pt").exists()
+    assert len(runs) == 1 + 2 * 2
+    assert not (tmp_path / "ev.k0.pt").exists() and (tmp_path / "ev.k3.pt").exists()
 
 
 def test_eval_seeds_are_checked_when_the_params_are_made() -> None:

@@ -258,14 +258,22 @@ class MDNetParams:
     #: the cache's scale jitter: 1.1^e with e on this many evenly spaced levels in [-2, 2]
     #: (RT-MDNet's e = clip(3 N(0,1), -2, 2) rounded to the nearest level)
     pre_cache_scales: int = 5
+    #: with the cache on, draw and pool each frame's samples ahead this many times (one
+    #: iteration's worth each, stt_mdnet.sample_bank) so an iteration runs only fc4-fc6;
+    #: 0 = draw and pool every iteration afresh
+    pre_bank_slots: int = 4
     #: more datasets whose sequences become domains too: comma-separated NAME or NAME:ROOT,
     #: e.g. ``stt-stills,otb:/data/OTB100``
     pre_extra_datasets: str = ""
     #: stop after this much training time (0 = run all cycles)
     pre_max_minutes: float = 0.0
     pre_ckpt_every_s: float = 120.0
-    #: OTB-layout folder of real held-out sequences: evaluate checkpoints against the
-    #: random-conv control every pre_eval_every_s of training (empty = no evaluation)
+    #: about this many of the training dataset's sequences (whole videos, picked blind by
+    #: name digest: stt_mdnet.train.validation_split) are held out of training as the
+    #: validation split: checkpoints are judged on them against the untrained control every
+    #: pre_eval_every_s of training (0 = train on everything, judge nothing)
+    pre_val_count: int = 6
+    #: an OTB-layout folder to judge on instead of the validation split (never a test set)
     pre_eval_root: str = ""
     pre_eval_every_s: float = 600.0
     pre_eval_frames: int = 0
@@ -289,6 +297,8 @@ class MDNetParams:
             raise ValueError(f"pre_eval_seeds: {exc}") from None
         if self.pre_l2sp < 0:
             raise ValueError(f"pre_l2sp must be >= 0 (0 = off), got {self.pre_l2sp}")
+        if self.pre_bank_slots < 0:
+            raise ValueError(f"pre_bank_slots must be >= 0 (0 = off), got {self.pre_bank_slots}")
         if self.pre_cache_scales < 1:
             raise ValueError(f"pre_cache_scales must be >= 1, got {self.pre_cache_scales}")
         if self.n_samples < self.top_k or self.top_k < 1:

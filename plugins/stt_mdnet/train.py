@@ -30,7 +30,9 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import hashlib
 import json
+import re
 import time
 from pathlib import Path
 from typing import Any
@@ -40,12 +42,14 @@ import torch
 
 from stt_bench.contract import command_line, parse_seeds, plot_log, write_rows
 from stt_mdnet import feature_cache as fcache
+from stt_mdnet import sample_bank as sbank
 from stt_mdnet.config import MDNetParams
 from stt_mdnet.feature_cache import Entry, FeatureCache
 from stt_mdnet.losses import binary_loss, focal_loss, instance_loss
 from stt_mdnet.network import MDNet
+from stt_mdnet.sample_bank import Bank
 from stt_mdnet.sampling import gen_samples
-from stt_mdnet.weights import save_weights
+from stt_mdnet.weights import resolve_weights, save_weights
 
 __all__ = ["Domain", "collect_domains", "train"]
 
@@ -132,6 +136,7 @@ class _Trainer:
         self.start = [t.detach().clone() if n in shared else None for n, t in named]
         self.rng = np.random.default_rng(seed)
         self.perms: dict[int, list[int]] = {}
+        self.banks: dict[int, Bank] = {}
         self.k = 0
         self.elapsed = 0.0
         self.eval_rows: list[dict[str, float]] = []
@@ -222,37 +227,75 @@ class _Trainer:
             self.cache.put(key, entry)  # fp16 from here on, whether the cache was warm or not
         return entry
 
-    def _samples(self, box: np.ndarray, wh: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-        """One frame's positives (gaussian around ``box``) and negatives (uniform), drawn
-        from the trainer's random stream."""
+    def _samples(self, box: np.ndarray, wh: tuple[int, int], rng: np.random.Generator
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """One frame's positives (gaussian around ``box``) and negatives (uniform)."""
         p = self.p
-        pos = gen_samples("gaussian", box, p.pre_batch_pos, self.rng, wh, p.pre_trans_pos,
+        pos = gen_samples("gaussian", box, p.pre_batch_pos, rng, wh, p.pre_trans_pos,
                           p.pre_scale_pos, p.pre_aspect, overlap=p.pre_overlap_pos,
                           min_size=p.sample_min_size)
-        neg = gen_samples("uniform", box, p.pre_batch_neg, self.rng, wh, p.pre_trans_neg,
+        neg = gen_samples("uniform", box, p.pre_batch_neg, rng, wh, p.pre_trans_neg,
                           p.pre_scale_neg, p.pre_aspect, overlap=p.pre_overlap_neg,
                           min_size=p.sample_min_size)
         return pos, neg
 
-    def _batch_cached(self, d: int) -> tuple[torch.Tensor, torch.Tensor]:
+    def _draw_cached(self, dom: Domain, i: int, rng: np.random.Generator
+                     ) -> tuple[torch.Tensor, torch.Tensor]:
+        """One frame's pooled positives and negatives from its cached scene map: the jitter
+        level first, then the samples, all from ``rng``."""
         from stt_mdnet.tracker import _Scene
 
-        dom, geo = self.domains[d], self.geo
+        geo = self.geo
+        e = float(np.clip(3 * rng.standard_normal(), -2, 2))
+        level = float(self.levels[np.argmin(np.abs(self.levels - e))])
+        entry = self._scene_map(dom, i, level)
+        geo.img_wh = entry.img_wh
+        pos, neg = self._samples(dom.boxes[i], entry.img_wh, rng)
+        if len(pos) == 0 or len(neg) == 0:
+            empty = torch.zeros(0, self.net.in_dim)
+            return empty, empty
+        sc = _Scene(entry.origin, entry.ratio, entry.size)
+        both = geo._pool(entry.fmap.float(), np.concatenate([pos, neg]), sc)
+        return both[:len(pos)], both[len(pos):]
+
+    def _bank(self, d: int) -> Bank:
+        """Domain d's pre-pooled samples (stt_mdnet.sample_bank), loaded or built once."""
+        bank = self.banks.get(d)
+        if bank is not None:
+            return bank
+        p, dom = self.p, self.domains[d]
+        idents = [(dom.ident(int(i)) if dom.ident is not None else None) or f"#{int(i)}"
+                  for i in dom.usable]
+        settings = "|".join(f"{k}={getattr(p, k)!r}" for k in (
+            "pre_bank_slots", "pre_batch_pos", "pre_batch_neg", "pre_overlap_pos",
+            "pre_overlap_neg", "pre_trans_pos", "pre_scale_pos", "pre_trans_neg",
+            "pre_scale_neg", "pre_aspect", "jitter_scale_base", "pre_cache_scales"))
+        key = sbank.bank_key(self.cache_prefix, dom.name, idents, dom.boxes[dom.usable],
+                             settings, self.seed)
+        folder = None if self.cache is None or self.cache.folder is None \
+            else self.cache.folder.parent / sbank.SUBDIR
+
+        def build() -> Bank:
+            rng = sbank.domain_rng(self.seed, dom.name)
+            with torch.no_grad():
+                return sbank.build_bank(dom.usable, p.pre_bank_slots, p.pre_batch_pos,
+                                        p.pre_batch_neg, self.net.in_dim,
+                                        lambda i, r: self._draw_cached(dom, i, r), rng)
+
+        bank = sbank.load_or_build(folder, key, build)
+        self.banks[d] = bank
+        return bank
+
+    def _batch_cached(self, d: int) -> tuple[torch.Tensor, torch.Tensor]:
+        if self.p.pre_bank_slots > 0:
+            return self._bank(d).batch(self._frames(d), self.rng)
+        dom = self.domains[d]
         pos_f, neg_f = [], []
         for i in self._frames(d):
-            e = float(np.clip(3 * self.rng.standard_normal(), -2, 2))
-            level = float(self.levels[np.argmin(np.abs(self.levels - e))])
-            entry = self._scene_map(dom, i, level)
-            box = dom.boxes[i]
-            wh = entry.img_wh
-            geo.img_wh = wh
-            pos, neg = self._samples(box, wh)
-            if len(pos) == 0 or len(neg) == 0:
-                continue
-            sc = _Scene(entry.origin, entry.ratio, entry.size)
-            both = geo._pool(entry.fmap.float(), np.concatenate([pos, neg]), sc)
-            pos_f.append(both[:len(pos)])
-            neg_f.append(both[len(pos):])
+            pos, neg = self._draw_cached(dom, i, self.rng)
+            if len(pos):
+                pos_f.append(pos)
+                neg_f.append(neg)
         if not pos_f:
             return torch.zeros(0, self.net.in_dim), torch.zeros(0, self.net.in_dim)
         return torch.cat(pos_f), torch.cat(neg_f)
@@ -267,7 +310,7 @@ class _Trainer:
             box = dom.boxes[i]
             wh = (image.shape[1], image.shape[0])
             geo.img_wh = wh
-            pos, neg = self._samples(box, wh)
+            pos, neg = self._samples(box, wh, self.rng)
             if len(pos) == 0 or len(neg) == 0:
                 continue
             jitter = p.jitter_scale_base ** float(np.clip(3 * self.rng.standard_normal(), -2, 2))
@@ -328,15 +371,15 @@ class _Trainer:
 
     # --- evaluation against the random-conv control --------------------------------------
 
-    def evaluate(self, root: Path, frames: int, weights: str) -> float:
-        """Mean success AUC over the sequences under ``root`` x ``pre_eval_seeds``; each
-        (sequence, seed) AUC is kept in ``eval_runs`` for a paired comparison afterwards."""
-        from stt_mdnet.evaluate import otb_sequences, run_frames, sequence_auc
+    def evaluate(self, seqs: list[tuple[str, list[Any], np.ndarray]], weights: str) -> float:
+        """Mean success AUC over ``seqs`` (name, frames, ground truth) x ``pre_eval_seeds``;
+        each (sequence, seed) AUC is kept in ``eval_runs`` for a paired comparison."""
+        from stt_mdnet.evaluate import run_frames, sequence_auc
         from stt_mdnet.tracker import MDNetTracker
 
         aucs = []
         params = dataclasses.replace(self.p, weights=weights)
-        for name, files, gt in otb_sequences(root, frames or None):
+        for name, files, gt in seqs:
             for seed in parse_seeds(self.p.pre_eval_seeds):
                 with torch.random.fork_rng(devices=[]):
                     boxes, _, _ = run_frames(MDNetTracker(params, seed=seed), files, gt[0])
@@ -345,6 +388,50 @@ class _Trainer:
                                        "weights": "control" if weights == "random" else "trained",
                                        "sequence": name, "seed": seed, "auc": aucs[-1]})
         return float(np.mean(aucs)) if aucs else float("nan")
+
+
+def _video(name: str) -> str:
+    """The video a sequence comes from: names that differ only by a trailing ``_N`` are
+    sub-sequences of one video (UAV123's ``group1_1``, ``group1_3``); a ``source__`` prefix
+    (the pool's folder names) is not part of it."""
+    return re.sub(r"_\d+$", "", name.split("__")[-1]).lower()
+
+
+def validation_split(names: list[str], count: int) -> list[str]:
+    """About ``count`` sequences held out from training for choosing checkpoints, picked
+    blind: whole videos (:func:`_video`) in the order of the SHA-1 of their name, until
+    ``count`` sequences are in. Deterministic, and no sequence is chosen by its scores."""
+    if count <= 0:
+        return []
+    videos: dict[str, list[str]] = {}
+    for n in names:
+        videos.setdefault(_video(n), []).append(n)
+    if len(videos) < 2:
+        return []  # one video: nothing can be held out without emptying the training set
+    out: list[str] = []
+    for v in sorted(videos, key=lambda v: hashlib.sha1(v.encode()).hexdigest()):
+        if len(out) >= count or len(videos) - len(set(map(_video, out))) <= 1:
+            break
+        out += videos[v]
+    return out
+
+
+def _eval_sequences(seqs: list[Any], max_frames: int) -> list[tuple[str, list[Any], np.ndarray]]:
+    """(name, frames, ground truth) from each sequence's first frame with a usable box (the
+    tracker starts there), cut to ``max_frames`` (0 = all)."""
+    out = []
+    for seq in seqs:
+        gt = np.asarray(seq.ground_truth, dtype=np.float64)
+        ok = np.flatnonzero(np.all(np.isfinite(gt), axis=1) & (gt[:, 2] > 0) & (gt[:, 3] > 0))
+        if len(ok) == 0:
+            continue
+        first = int(ok[0])
+        end = len(gt) if max_frames <= 0 else min(len(gt), first + max_frames)
+        frames = getattr(seq, "frames", None)
+        files = list(frames[first:end]) if frames is not None else \
+            [seq.frame(i) for i in range(first, end)]
+        out.append((seq.name, files, gt[first:end]))
+    return out
 
 
 def _command(dataset: Any) -> str:
@@ -362,7 +449,12 @@ def train(dataset: Any, out: Path, params: MDNetParams, seed: int = 0,
 
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    domains = collect_domains(dataset)
+    seqs = list(dataset)
+    # the validation split: held out of training, the only judge of checkpoints (an OTB
+    # folder given as pre_eval_root replaces it)
+    val_names = [] if params.pre_eval_root else \
+        validation_split([s.name for s in seqs], params.pre_val_count)
+    domains = collect_domains([s for s in seqs if s.name not in set(val_names)])
     for extra in [e for e in params.pre_extra_datasets.split(",") if e]:
         # NAME or NAME:ROOT, e.g. stt-stills or otb:/data/OTB100 (every sequence a domain)
         name, _, root = extra.partition(":")
@@ -384,9 +476,20 @@ def train(dataset: Any, out: Path, params: MDNetParams, seed: int = 0,
     writer = csv.writer(log)
     if new_log:
         writer.writerow(["iteration", "domain", "elapsed_s", "loss", "cls", "inst", "prec"])
-    eval_root = Path(params.pre_eval_root).expanduser() if params.pre_eval_root else None
+    if params.pre_eval_root:
+        from stt_bench.contract import load_otb
+
+        root = Path(params.pre_eval_root).expanduser()
+        val_seqs = _eval_sequences(list(load_otb(root, name=root.name)), params.pre_eval_frames)
+    else:
+        val_seqs = _eval_sequences([s for s in seqs if s.name in set(val_names)],
+                                   params.pre_eval_frames)
+    judged = bool(val_seqs)
+    starts_untrained = resolve_weights(params.weights, params.backbone_id) is None
     meta = {"command": _command(dataset),
             "seed": seed, "domains": len(domains), "params": dataclasses.asdict(params),
+            "train_sequences": [d.name for d in domains],
+            "validation_sequences": [v[0] for v in val_seqs],
             "torch": str(torch.__version__), "backbone": params.backbone_id}
 
     def save(tag: str = "") -> None:
@@ -396,19 +499,23 @@ def train(dataset: Any, out: Path, params: MDNetParams, seed: int = 0,
         torch.save(tr.state(), ckpt)
 
     def run_eval() -> None:
-        if eval_root is None:
+        if not judged:
             return
         if not tr.eval_rows:  # the control, once
-            ctrl = tr.evaluate(eval_root, params.pre_eval_frames, "random")
+            ctrl = tr.evaluate(val_seqs, "random")
             tr.eval_rows.append({"elapsed_s": 0.0, "iteration": 0, "auc": ctrl,
                                  "control_auc": ctrl})
+        if tr.k == 0 and starts_untrained:  # the start is the control: judged already
+            write_rows(eval_path, tr.eval_rows)
+            write_rows(out.with_suffix(".eval_runs.csv"), tr.eval_runs)
+            return
         save("eval")
         # every evaluated checkpoint is kept, so any of them can be tested afterwards
         snap = out.with_name(f"{out.stem}.k{tr.k}.pt")
         save_weights(snap, tr.net.shared_state(), {**meta, "iterations": tr.k,
                                                    "training_time_s": round(tr.elapsed, 1)},
                      params.backbone_id)
-        auc = tr.evaluate(eval_root, params.pre_eval_frames, str(snap))
+        auc = tr.evaluate(val_seqs, str(snap))
         tr.eval_rows.append({"elapsed_s": round(tr.elapsed, 1), "iteration": tr.k, "auc": auc,
                              "control_auc": tr.eval_rows[0]["control_auc"]})
         if auc > tr.best_auc:
@@ -420,7 +527,7 @@ def train(dataset: Any, out: Path, params: MDNetParams, seed: int = 0,
         write_rows(eval_path, tr.eval_rows)
         write_rows(out.with_suffix(".eval_runs.csv"), tr.eval_runs)
         plot_log(eval_path, out.with_suffix(".eval.png"), "elapsed_s", ["auc", "control_auc"],
-                 "success AUC on held-out real sequences")
+                 "success AUC on the validation sequences")
 
     bar = None
     if progress:
@@ -428,7 +535,7 @@ def train(dataset: Any, out: Path, params: MDNetParams, seed: int = 0,
 
         bar = tqdm(total=total, initial=min(tr.k, total), desc="train", unit="domain")
     last_ckpt = last_eval = tr.elapsed
-    if tr.k == 0 and eval_root is not None:
+    if tr.k == 0 and judged:
         run_eval()
     while tr.k < total:
         if params.pre_max_minutes > 0 and tr.elapsed >= params.pre_max_minutes * 60:
@@ -449,14 +556,14 @@ def train(dataset: Any, out: Path, params: MDNetParams, seed: int = 0,
             log.flush()
             save()
             last_ckpt = tr.elapsed
-        if eval_root is not None and tr.elapsed - last_eval >= params.pre_eval_every_s:
+        if judged and tr.elapsed - last_eval >= params.pre_eval_every_s:
             run_eval()
             last_eval = tr.elapsed
     if bar is not None:
         bar.close()
     log.close()
     save("final")
-    if eval_root is not None:
+    if judged and (not tr.eval_rows or tr.eval_rows[-1]["iteration"] != tr.k):
         run_eval()
     plot_log(log_path, out.with_suffix(".loss.png"), "iteration", ["loss", "cls", "inst"],
              "multi-domain training loss")
