@@ -118,7 +118,7 @@ def evaluate(results: str | Path | Mapping[str, Mapping[str, Any]] = "results",
              split: str | None = None, sequences: Sequence[str] | None = None,
              experiment: str | Experiment = "ope", fps: float | None = None,
              options: Mapping[str, Any] | None = None,
-             trackers: Sequence[str] | None = None, preset: str = "otb",
+             trackers: Sequence[str] | None = None, preset: str | None = None,
              precision_threshold: float | None = None,
              plugins: Sequence[str] = ()) -> pd.DataFrame:
     """Scores as a DataFrame: one row per tracker and sequence, the metrics as columns.
@@ -139,7 +139,8 @@ def evaluate(results: str | Path | Mapping[str, Mapping[str, Any]] = "results",
     if isinstance(results, Mapping):  # boxes in memory: scored as one-pass runs
         from stt_bench.evaluation import evaluate as evaluate_boxes
 
-        result = evaluate_boxes(bench.dataset, results, preset=preset,
+        result = evaluate_boxes(bench.dataset, results,
+                                preset=preset or bench.dataset.preset or "otb",
                                 precision_threshold=precision_threshold)
         return frame_of(result, bench.experiment.name)
     return bench.evaluate(trackers, preset=preset,
@@ -151,7 +152,7 @@ def report(results: str | Path = "results", dataset: str | Dataset = DEFAULT_DAT
            sequences: Sequence[str] | None = None, experiment: str | Experiment = "ope",
            fps: float | None = None, options: Mapping[str, Any] | None = None,
            trackers: Sequence[str] | None = None, fmt: str = "md",
-           out: str | Path | None = None, preset: str = "otb",
+           out: str | Path | None = None, preset: str | None = None,
            precision_threshold: float | None = None, plots: bool = True,
            stream: TextIO | None = None, log: TextIO | None = None,
            plugins: Sequence[str] = (), qualitative_sequences: Sequence[str] | None = None,

@@ -291,18 +291,21 @@ class Benchmark:
             if ex is not None:
                 ex.close()
 
-    def evaluate(self, trackers: Sequence[str] | None = None, *, preset: str = "otb",
+    def evaluate(self, trackers: Sequence[str] | None = None, *, preset: str | None = None,
                  precision_threshold: float | None = None, cache: bool = True) -> Evaluation:
-        """Score the stored runs of this experiment (all trackers found, or ``trackers``)."""
+        """Score the stored runs of this experiment (all trackers found, or ``trackers``);
+        ``preset`` None: the dataset's own (LaSOT's, UAV123's ...), else ``otb``."""
         from stt_bench.evaluation.scoring import score
 
+        preset = preset or self.dataset.preset or "otb"
         return Evaluation(score(self.dataset, self.results, self.experiment,
                                 trackers=list(trackers) if trackers else None,
                                 precision_threshold=precision_threshold, preset=preset,
                                 cache=cache))
 
     def report(self, out: str | Path | None = None, *, trackers: Sequence[str] | None = None,
-               fmt: str = "md", preset: str = "otb", precision_threshold: float | None = None,
+               fmt: str = "md", preset: str | None = None,
+               precision_threshold: float | None = None,
                plots: bool = True, qualitative_sequences: Sequence[str] | None = None,
                qualitative_frames: Sequence[int] | None = None,
                qualitative_video: bool = False, per_sequence: bool = False,
@@ -311,6 +314,7 @@ class Benchmark:
         index.html of every experiment with results; see :func:`stt_bench.report`."""
         from stt_bench.reports import run_report
 
+        preset = preset or self.dataset.preset or "otb"
         stream = io.StringIO()
         status = run_report(
             self.dataset, self.results, trackers=list(trackers) if trackers else None,

@@ -503,3 +503,77 @@ def test_builtin_names_are_listed_and_load(tmp_path: Path) -> None:
         assert name in rows
     assert rows["got10k"]["available"] and rows["got10k"]["sequences"] == 2
     assert reg.load_dataset("got10k", tmp_path / "g").names()[0] == "GOT-10k_Val_000001"
+
+
+# --- report, pack -----------------------------------------------------------------------
+
+
+def _write_results(results: Path, dataset: str, tracker: str, boxes: dict[str, np.ndarray]
+                   ) -> None:
+    for name, b in boxes.items():
+        _save(results / dataset / tracker / f"{name}.txt", b)
+        np.savetxt(results / dataset / tracker / f"{name}_time.txt", np.full(len(b), 0.02),
+                   fmt="%.6f")
+
+
+def test_pack_writes_each_servers_archive(tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                                          ) -> None:
+    import zipfile
+
+    from stt_bench.cli.app import main
+
+    rng = np.random.default_rng(12)
+    gts = _got10k_tree(tmp_path / "g", rng, split="test", count=3)
+    boxes = {n: _pred(rng, g) for n, g in gts.items()}
+    _write_results(tmp_path / "res", "got10k-test", "t", boxes)
+    out = tmp_path / "sub" / "t.zip"
+    assert main(["pack", "--dataset", "got10k-test", "--root", str(tmp_path / "g"),
+                 "--results", str(tmp_path / "res"), "--tracker", "t", "--out", str(out)]) == 0
+    with zipfile.ZipFile(out) as zf:
+        names = set(zf.namelist())
+        first = next(iter(gts))
+        got = np.loadtxt(zf.open(f"{first}/{first}_001.txt"), delimiter=",")
+    assert names == {f"{n}/{n}_{k}.txt" for n in gts for k in ("001", "time")}
+    np.testing.assert_allclose(got, boxes[first], atol=1e-4)
+    # the report of a withheld test set is one line saying so
+    assert main(["report", "--dataset", "got10k-test", "--root", str(tmp_path / "g"),
+                 "--results", str(tmp_path / "res"), "--no-plots", "--no-cache"]) == 0
+    printed = capsys.readouterr().out.strip().splitlines()
+    assert "not public" in printed[-1] and "pack" in printed[-1]
+    # a sequence missing: one line, and no archive left behind
+    (tmp_path / "res" / "got10k-test" / "t" / f"{first}.txt").unlink()
+    bad = tmp_path / "sub" / "bad.zip"
+    assert main(["pack", "--dataset", "got10k-test", "--root", str(tmp_path / "g"),
+                 "--results", str(tmp_path / "res"), "--tracker", "t", "--out", str(bad)]) != 0
+    assert not bad.exists() and sorted(p.name for p in bad.parent.iterdir()) == ["t.zip"]
+
+    tn = tmp_path / "tn"
+    for name in ("a1", "b2"):
+        _frames(tn / "TEST" / "frames" / name, range(5), "%d.jpg")
+        _save(tn / "TEST" / "anno" / f"{name}.txt", _gt(rng, 1), "%.2f")
+    _write_results(tmp_path / "res", "trackingnet", "t",
+                   {n: _pred(rng, _gt(rng, 5)) for n in ("a1", "b2")})
+    out = tmp_path / "tn.zip"
+    assert main(["pack", "--dataset", "trackingnet", "--root", str(tn), "--results",
+                 str(tmp_path / "res"), "--tracker", "t", "--out", str(out)]) == 0
+    with zipfile.ZipFile(out) as zf:
+        assert sorted(zf.namelist()) == ["a1.txt", "b2.txt"]
+
+
+def test_report_uses_the_benchmarks_preset_and_got10k_columns(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from stt_bench.cli.app import PRESET_NAMES, main
+    from stt_bench.evaluation import PRESETS
+
+    assert list(PRESETS) == PRESET_NAMES
+    rng = np.random.default_rng(13)
+    gts = _got10k_tree(tmp_path / "g", rng, count=3)
+    boxes = {n: _pred(rng, g) for n, g in gts.items()}
+    _write_results(tmp_path / "res", "got10k", "t", boxes)
+    assert main(["report", "--dataset", "got10k", "--root", str(tmp_path / "g"), "--results",
+                 str(tmp_path / "res"), "--no-plots", "--no-cache", "--format", "json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["preset"] == "got10k"  # the dataset's own, with none asked for
+    ao = evaluate_ao(load_got10k(tmp_path / "g"), boxes)
+    columns = doc["trackers"]["t"]
+    assert abs(columns["AO"] - 100 * ao.ao) < 1e-9 and abs(columns["SR0.5"] - 100 * ao.sr50) < 1e-9

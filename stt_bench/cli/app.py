@@ -10,9 +10,12 @@ from collections.abc import Iterator
 from typing import Any
 
 from stt_bench import __version__
-from stt_bench.cli.commands import cmd_list, cmd_report, cmd_run, cmd_serve, cmd_train
+from stt_bench.cli.commands import cmd_list, cmd_pack, cmd_report, cmd_run, cmd_serve, cmd_train
 from stt_bench.errors import SttBenchError, install_warning_format, one_line
 from stt_bench.execution.settings import DEFAULT_DATASET
+
+#: stt_bench.evaluation.PRESETS' names, spelled out so that parsing imports no numpy
+PRESET_NAMES = ["otb", "got10k", "pysot", "pytracking", "lasot", "got10k-uav"]
 
 __all__ = ["build_parser", "main", "plugin_commands"]
 
@@ -28,6 +31,7 @@ examples:
   stt-bench serve --tracker dsst                      # TraX on stdio, for vot-toolkit
   stt-bench track --tracker csrt --source clip.mp4 --init 400,180,130,90 --realtime --jsonl -
   stt-bench list trackers            # also: list datasets, list experiments
+  stt-bench pack --dataset got10k-test --root ~/data/GOT-10k --tracker dsst
   stt-bench train --tracker ours --dataset stt-synth-full --split train --out ours.pt
 
 Results go to <results>/<dataset>/<tracker>/<sequence>.txt (x,y,w,h per frame) with
@@ -199,8 +203,9 @@ def _add_report(sub: Any, shared: dict[str, argparse.ArgumentParser]) -> None:
     rep.add_argument("--out", help="write tables, plots (PNG, PDF) and index.html here")
     rep.add_argument("--precision-threshold", type=float, metavar="PX",
                      help="ranking threshold in pixels (default: the dataset's; STT 50, OTB 20)")
-    rep.add_argument("--preset", default="otb", choices=["otb", "got10k", "pysot", "pytracking"],
-                     help="metric rules (default otb: the MATLAB toolkit's)")
+    rep.add_argument("--preset", default=None, choices=PRESET_NAMES,
+                     help="metric rules (default: the dataset's benchmark's, e.g. lasot for "
+                          "LaSOT; otb, the MATLAB toolkit's, for the others)")
     rep.add_argument("--set", action="append", metavar="EXPERIMENT.OPTION=VALUE",
                      help="an option of the experiment whose results to read (repeatable), "
                           "e.g. realtime.fps=60")
@@ -224,6 +229,19 @@ def _add_report(sub: Any, shared: dict[str, argparse.ArgumentParser]) -> None:
     rep.add_argument("--qualitative-video", action="store_true",
                      help="also one mp4 per qualitative sequence with all trackers' boxes")
     rep.set_defaults(func=cmd_report)
+
+
+def _add_pack(sub: Any, shared: dict[str, argparse.ArgumentParser]) -> None:
+    pack = sub.add_parser("pack", parents=[shared["common"], shared["data"]],
+                          help="write a tracker's test results as a benchmark server's archive",
+                          description="GOT-10k and TrackingNet withhold their test ground "
+                                      "truth: write the zip their evaluation servers take "
+                                      "(--dataset got10k-test or trackingnet).")
+    pack.add_argument("--results", default="results", help="results folder (default: "
+                                                           "./results)")
+    pack.add_argument("--tracker", required=True, help="the tracker whose results to pack")
+    pack.add_argument("--out", help="the archive (default: <tracker>-<dataset>.zip)")
+    pack.set_defaults(func=cmd_pack, experiment="ope", fps=None)
 
 
 def _add_list_train_serve(sub: Any, shared: dict[str, argparse.ArgumentParser]) -> None:
@@ -278,6 +296,7 @@ def build_parser(commands: list[Any] | None = None,
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     _add_run(sub, shared)
     _add_report(sub, shared)
+    _add_pack(sub, shared)
     _add_list_train_serve(sub, shared)
 
     from stt_bench.cli import track  # argparse only at import: --help stays light

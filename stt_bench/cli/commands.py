@@ -92,6 +92,18 @@ def cmd_report(args: argparse.Namespace) -> int:
     return rep.status
 
 
+def cmd_pack(args: argparse.Namespace) -> int:
+    """The submission archive of a test set whose ground truth is withheld."""
+    from stt_bench.results.pack import pack_submission
+
+    dataset = _benchmark(args, {}).dataset
+    out = Path(args.out) if args.out else Path(f"{args.tracker}-{dataset.name}.zip")
+    written = pack_submission(dataset, Path(args.results), args.tracker, out)
+    print(f"{written}: {len(dataset)} sequences of {args.tracker} in the {dataset.name} "
+          "server's layout")
+    return 0
+
+
 def cmd_list(args: argparse.Namespace) -> int:
     registry = _registry(args)
     if args.what == "trackers":
@@ -118,9 +130,9 @@ def cmd_list(args: argparse.Namespace) -> int:
         return 0
     from stt_bench.datasets.listing import describe_datasets
 
-    print(f"{'NAME':<16} {'PLUGIN':<10} {'LAYOUT':<10} STATUS; ROOT")
+    print(f"{'NAME':<18} {'PLUGIN':<10} {'LAYOUT':<18} STATUS; ROOT")
     for row in describe_datasets(registry):
-        print(f"{row['name']:<16} {row.get('source', ''):<10} {row.get('layout', ''):<10} "
+        print(f"{row['name']:<18} {row.get('source', ''):<10} {row.get('layout', ''):<18} "
               f"{row['status']}; root: {row.get('root') or '-'}")
         if args.verbose and row.get("description"):
             print(f"{'':<18}{row['description']}")

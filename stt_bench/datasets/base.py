@@ -90,6 +90,9 @@ class Dataset:
     #: Where the ground truth past frame 1 is withheld (GOT-10k and TrackingNet test sets):
     #: one line saying so and where results are scored instead; "" when it is public.
     withheld: str = ""
+    #: The evaluation preset of its benchmark's protocol, used when none is asked for
+    #: ("" = "otb"): lasot for LaSOT, got10k-uav for UAV123, got10k for GOT-10k.
+    preset: str = ""
 
     def __len__(self) -> int:
         return len(self.sequences)
@@ -161,6 +164,7 @@ class Dataset:
             subsets={k: [n for n in v if n in kept] for k, v in self.subsets.items()},
             splits={k: [n for n in v if n in kept] for k, v in self.splits.items()},
             root=self.root, description=self.description, withheld=self.withheld,
+            preset=self.preset,
         )
 
 

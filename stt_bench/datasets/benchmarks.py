@@ -112,12 +112,12 @@ def _sequence(name: str, folder: Path, gt_file: Path, boxes: np.ndarray, frames:
 
 def _finish(root: Path, name: str, seqs: list[Sequence], *, threshold: float,
             attribute_names: dict[str, str] | None = None, description: str = "",
-            attributes: Path | None = None, withheld: str = "") -> Dataset:
+            attributes: Path | None = None, withheld: str = "", preset: str = "") -> Dataset:
     loaded = [(Path(str(s.meta["folder"])), [s]) for s in seqs]
     ds = assemble(root, name, loaded, precision_threshold=threshold,
                   attribute_names=attribute_names or {}, attributes=attributes,
                   vocabulary=None, description=description)
-    ds.withheld = withheld
+    ds.withheld, ds.preset = withheld, preset
     return ds
 
 
@@ -198,7 +198,8 @@ def load_got10k(root: Path | None, *, name: str = "got10k", subset: str = "val",
     withheld = (f"GOT-10k's test ground truth is not public: `stt-bench pack` writes the "
                 f"archive to submit to {GOT10K_SERVER}" if test else "")
     return _finish(root, name, seqs, threshold=precision_threshold, attributes=attributes,
-                   description=description or f"GOT-10k {split.name}", withheld=withheld)
+                   description=description or f"GOT-10k {split.name}", withheld=withheld,
+                   preset="got10k")
 
 
 # --- LaSOT ------------------------------------------------------------------------------
@@ -264,7 +265,7 @@ def load_lasot(root: Path | None, *, name: str = "lasot", subset: str = "test",
     seqs = [_lasot_sequence(s, found[s]) for s in names]
     ds = _finish(root, name, seqs, threshold=precision_threshold, attributes=attributes,
                  attribute_names={"FOC": "Full Occlusion", "OV": "Out-of-View"},
-                 description=description or "LaSOT")
+                 description=description or "LaSOT", preset="lasot")
     test = set(names) if subset == "test" else set()
     ds.splits = {"test": [s for s in ds.names() if s in test]} if test else {}
     for seq in ds:
@@ -379,7 +380,8 @@ def load_uav123(root: Path | None, *, name: str = "uav123", version: str = "UAV1
     if not seqs:
         raise DatasetError(f"{anno}: no annotation file; expected {anno / 'bike1.txt'} ...")
     return _finish(root, name, seqs, threshold=precision_threshold, attributes=attributes,
-                   attribute_names=UAV123_ATTRIBUTES, description=description or version)
+                   attribute_names=UAV123_ATTRIBUTES, description=description or version,
+                   preset="got10k-uav")
 
 
 # --- NfS --------------------------------------------------------------------------------

@@ -8,6 +8,7 @@ third-party experiment is scored without a line changing here."""
 
 from __future__ import annotations
 
+import math
 import warnings
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
@@ -250,11 +251,36 @@ class OnePassAnalysis(Analysis):
         result, found, notes = evaluate_results(
             dataset, results_dir, trackers=trackers, precision_threshold=precision_threshold,
             preset=preset, cache=cache)
+        if any(s.meta.get("layout") == "got10k" for s in dataset):
+            notes = notes + _got10k_columns(dataset, result, found)
         return ExperimentScores(experiment, self, result, found, notes)
 
     def looked_for(self, dataset: Dataset, experiment: Experiment) -> str:
         return ("<results>/<dataset>/<tracker>/<seq>.txt and the got10k, pysot, pytracking "
                 "and OTB .mat layouts")
+
+
+def _got10k_columns(dataset: Dataset, result: EvaluationResult,
+                    found: dict[str, TrackerResults]) -> list[str]:
+    """GOT-10k's own scores beside the OTB-style ones: AO, SR0.5 and SR0.75 (percent), by
+    its protocol (:mod:`stt_bench.evaluation.got10k_ao`); notes for what cannot be scored."""
+    from stt_bench.evaluation.got10k_ao import evaluate_ao
+
+    columns: dict[str, dict[str, float]] = {"AO": {}, "SR0.5": {}, "SR0.75": {}}
+    notes = []
+    for name in result.trackers:
+        tr = found.get(name)
+        if tr is None:
+            continue
+        try:
+            ao = evaluate_ao(dataset, tr.boxes)
+        except ValueError as exc:  # GOT-10k scores whole runs only
+            notes.append(f"{name}: no GOT-10k AO / SR ({exc})")
+            ao = None
+        for key, value in (("AO", "ao"), ("SR0.5", "sr50"), ("SR0.75", "sr75")):
+            columns[key][name] = 100.0 * getattr(ao, value) if ao is not None else math.nan
+    result.extra_columns = {**result.extra_columns, **columns}
+    return notes
 
 
 class RunsAnalysis(Analysis):

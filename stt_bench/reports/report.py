@@ -55,6 +55,9 @@ def run_report(dataset: Dataset, results_dir: Path, *, trackers: list[str] | Non
     if per_sequence and fmt == "csv":
         raise ValueError("the per-sequence table comes in md, latex or json (for a CSV, "
                          "stt_bench.evaluate gives one row per tracker and sequence)")
+    if dataset.withheld:  # nothing to score against: say where results are scored instead
+        stream.write(dataset.withheld + "\n")
+        return 0
     exp = experiment if experiment is not None else make_experiment("ope")
 
     def write_out(ope: ExperimentScores | None = None) -> None:  # every experiment's pages
