@@ -70,6 +70,13 @@ SEQUENCES = [
     ("echo", 60, 200, 150, 1),
 ]
 
+# (name, length, width, height, repetitions) of the sequences with polygon ground truth:
+# rotated rectangles (VOT2015-2019's kind) that turn, shrink and leave the image partly.
+POLYGON_SEQUENCES = [
+    ("hotel", 90, 320, 240, 2),
+    ("india", 75, 160, 120, 1),
+]
+
 # Analyses in the stack, in order; each entry: (key, vot analysis entry).
 ANALYSES: list[tuple[str, dict[str, Any]]] = [
     ("ar", {"type": "supervised_ar"}),
@@ -97,10 +104,13 @@ def _vot_side_overlaps(src: str, dst: str) -> None:
     # The toolkit writes binary .bin results unless told otherwise; it reads both.
     os.environ["VOT_RESULTS_BINARY"] = "false"
     from vot.region import Rectangle, Special, calculate_overlap
+    from vot.region.shapes import Polygon
 
-    def region(box: list[float | None]) -> Any:
-        if any(v is None or math.isnan(v) for v in box):
+    def region(box: list[float | None] | None) -> Any:
+        if box is None or any(v is None or math.isnan(v) for v in box):
             return Special(0)
+        if len(box) > 4:
+            return Polygon(list(zip(box[0::2], box[1::2], strict=True)))
         return Rectangle(*box)
 
     data = json.loads(Path(src).read_text())
@@ -114,7 +124,7 @@ def _vot_side_overlaps(src: str, dst: str) -> None:
             for k, run in enumerate(data["runs"]):
                 traj = Trajectory(len(run["entries"]))
                 for frame, (e, t) in enumerate(zip(run["entries"], run["times"], strict=True)):
-                    reg = Special(e) if isinstance(e, int) else Rectangle(*e)
+                    reg = Special(e) if isinstance(e, int) else region(e)
                     traj.set(frame, reg, None if t is None else {"time": t})
                 traj.write(results, f"run{k}_001")
                 texts.append([(Path(tmp) / f"run{k}_001{suffix}").read_text()
@@ -188,7 +198,119 @@ def generate(seed: int = 13) -> dict[str, Any]:
         sequences.append({"name": name, "width": width, "height": height,
                           "gt": [[None if math.isnan(v) else float(v) for v in row]
                                  for row in gt], "runs": runs})
-    return {"seed": seed, "sequences": sequences, "overlap_pairs": _overlap_pairs(rng)}
+    pairs = _overlap_pairs(rng)
+    # Polygons come from their own generator, so the rectangle data above stay what they were.
+    prng = np.random.default_rng(seed + 1000)
+    sequences += _polygon_sequences(prng)
+    for key, values in _polygon_pairs(prng).items():
+        pairs[key] += values
+    return {"seed": seed, "sequences": sequences, "overlap_pairs": pairs}
+
+
+def _rotated(cx: float, cy: float, w: float, h: float, angle: float) -> np.ndarray:
+    """The 8 corner coordinates of a w x h rectangle centred on (cx, cy), turned by angle."""
+    c, s = math.cos(angle), math.sin(angle)
+    local = np.array([[-w, -h], [w, -h], [w, h], [-w, h]]) / 2
+    return (local @ np.array([[c, s], [-s, c]]) + [cx, cy]).reshape(-1)
+
+
+def _polygon_sequences(rng: np.random.Generator) -> list[dict[str, Any]]:
+    """Sequences with rotated-rectangle ground truth and supervised runs whose failures are
+    decided with the rasterised polygon overlap; one run answers with polygons."""
+    from stt_bench.boxes import polygon_to_box
+    from stt_bench.regions import region_overlap
+    from stt_bench.results.vot_files import TrajectoryCodes
+
+    out = []
+    for s_index, (name, n, width, height, reps) in enumerate(POLYGON_SEQUENCES):
+        t = np.arange(n)
+        cx = width * (0.5 + 0.55 * np.sin(t / n * 2 * np.pi + s_index))  # leaves the image
+        cy = height * (0.5 + 0.3 * np.cos(t / n * 3 * np.pi))
+        w = width * (0.25 - 0.1 * t / n) * (1 + 0.1 * np.sin(t / 7))
+        h = height * (0.2 + 0.05 * np.cos(t / 5))
+        angle = 0.6 * np.sin(t / 11 + s_index) + 0.02 * t
+        gt = np.array([_grid(_rotated(*row), 0.25) for row in zip(cx, cy, w, h, angle,
+                                                                  strict=True)])
+        if s_index == 1:
+            gt[rng.choice(np.arange(15, n - 10), 2, replace=False)] = np.nan
+        runs = []
+        for rep in range(reps):
+            polygons = rep == 1 or s_index == 1
+            drift_p = [0.04, 0.06][s_index] * (1 + 0.5 * rep)
+            entries: list[Any] = []
+            frame = 0
+            while frame < n:
+                entries.append(int(TrajectoryCodes.INITIALIZATION))
+                frame += 1
+                while frame < n:
+                    known = np.isfinite(gt[frame]).all()
+                    region = gt[frame] if known else gt[frame - 1]
+                    if not np.isfinite(region).all():
+                        region = _rotated(20, 20, 10, 10, 0.3)
+                    scale = polygon_to_box(region)[0, 2:]
+                    if polygons:
+                        pred = region + rng.normal(0, 0.06, 8) * np.tile(scale, 4)
+                    else:
+                        box = polygon_to_box(region)[0]
+                        pred = box + rng.normal(0, 0.06, 4) * np.r_[scale, scale]
+                        pred[2:] = np.maximum(pred[2:], 0.6)
+                    if rng.random() < drift_p:
+                        shift = np.array([width, height]) * rng.uniform(0.5, 0.9) * \
+                            rng.choice([-1.0, 1.0], 2)
+                        pred = pred + np.tile(shift, pred.size // 2)
+                    pred = _grid(pred, 0.125)
+                    truth = gt[frame] if known else None
+                    if region_overlap(pred, truth, (width, height)) <= 0:
+                        entries.append(int(TrajectoryCodes.FAILURE))
+                        entries.extend([int(TrajectoryCodes.UNKNOWN)] *
+                                       min(SKIP - 1, n - frame - 1))
+                        frame += SKIP
+                        break
+                    entries.append([float(v) for v in pred])
+                    frame += 1
+            times: list[float | None] = _grid(rng.uniform(0.001, 0.02, n), 2.0 ** -16).tolist()
+            for frame, e in enumerate(entries):
+                if e == TrajectoryCodes.UNKNOWN:
+                    times[frame] = None
+            runs.append({"entries": entries, "times": times})
+        out.append({"name": name, "width": width, "height": height,
+                    "gt": [[None if math.isnan(v) else float(v) for v in row] for row in gt],
+                    "runs": runs})
+    return out
+
+
+def _polygon_pairs(rng: np.random.Generator, count: int = 300) -> dict[str, list]:
+    """Polygon / rectangle pairs: rotated, partly outside, tiny, concave, sharing corners."""
+    a: list[Any] = []
+    b: list[Any] = []
+    bounds: list[Any] = []
+    for i in range(count):
+        cx, cy = rng.uniform(-20, 120, 2)
+        w, h = rng.uniform(0.5, 50, 2)
+        first = _grid(_rotated(cx, cy, w, h, rng.uniform(0, np.pi)), rng.choice([0.5, 0.25]))
+        if i % 5 == 0:  # a concave polygon of 5 - 8 corners
+            k = int(rng.integers(5, 9))
+            ang = np.sort(rng.uniform(0, 2 * np.pi, k))
+            rad = rng.uniform(2, 30) * rng.uniform(0.2, 1, k)
+            first = _grid(np.c_[cx + rad * np.cos(ang), cy + rad * np.sin(ang)].reshape(-1),
+                          0.5)
+        if i % 3 == 0:
+            second = _grid(np.r_[cx - w / 2, cy - h / 2, w, h] + rng.normal(0, 3, 4), 0.25)
+            second[2:] = np.abs(second[2:])
+        else:
+            second = _grid(first + rng.normal(0, 3, first.size), 0.25)
+        a.append([float(v) for v in first])
+        b.append(None if i % 47 == 0 else [float(v) for v in second])
+        bounds.append(None if i % 4 == 0 else [int(v) for v in rng.integers(20, 160, 2)])
+    # A corner exactly on a row, a horizontal edge, a polygon wholly outside, in both orders.
+    hand = [([2, 0, 6, 4, 2, 8, -2, 4], [0, 0, 5, 5], None),
+            ([0, 3, 10, 3, 10, 9, 0, 9], [1, 2, 8, 2, 8, 10, 1, 10], [12, 12]),
+            ([-30, -30, -10, -30, -20, -5], [0, 0, 10, 10], [50, 50]),
+            ([3, 3, 3, 3, 3, 3], [3, 3, 1, 1], None)]
+    a += [list(map(float, x)) for x, _, _ in hand] + [list(map(float, y)) for _, y, _ in hand]
+    b += [list(map(float, y)) for _, y, _ in hand] + [list(map(float, x)) for x, _, _ in hand]
+    bounds += [bd for _, _, bd in hand] * 2
+    return {"a": a, "b": b, "bounds": bounds}
 
 
 def _overlap_pairs(rng: np.random.Generator, count: int = 400) -> dict[str, list]:
@@ -224,8 +346,8 @@ def _overlap_pairs(rng: np.random.Generator, count: int = 400) -> dict[str, list
 # --------------------------------------------------------------------------- workspace
 
 def _gt_lines(gt: list[list[float | None]]) -> list[str]:
-    return ["nan,nan,nan,nan" if any(v is None for v in row) else ",".join(str(v) for v in row)
-            for row in gt]
+    return [",".join("nan" for _ in row) if any(v is None for v in row)
+            else ",".join(str(v) for v in row) for row in gt]
 
 
 def _run_files(run: dict[str, Any]) -> dict[str, str]:
@@ -336,22 +458,22 @@ def compute_ours(inputs: dict[str, Any]) -> dict[str, Any]:
     """Our numbers for fixture-style ``inputs`` (file text), keyed like :func:`run_vot`."""
     from stt_bench.evaluation import vot as va
 
-    def nan_box(row: list[float | None]) -> list[float]:
-        return [math.nan if v is None else float(v) for v in row]
+    def nan_box(row: list[float | None] | None) -> list[float] | None:
+        return None if row is None else [math.nan if v is None else float(v) for v in row]
 
     seqs = []
     with tempfile.TemporaryDirectory() as tmp:
         for s in inputs["sequences"]:
             gt_path = Path(tmp) / f"{s['name']}_gt.txt"
             gt_path.write_text("".join(x + "\n" for x in s["groundtruth"]))
-            gt_traj = vf.read_vot_trajectory(gt_path)  # NaN lines read as code 0 -> NaN box
+            gt_traj = vf.read_vot_trajectory(gt_path)  # NaN lines read as code 0: empty
             runs = []
             for rep, lines in enumerate(s["runs"], start=1):
                 path = vf.vot_trajectory_path(tmp, TRACKER, EXPERIMENT, s["name"], rep)
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_text("".join(x + "\n" for x in lines))
                 runs.append(vf.read_vot_trajectory(path))
-            seqs.append((s, gt_traj.boxes, runs, (s["width"], s["height"])))
+            seqs.append((s, gt_traj.regions(), runs, (s["width"], s["height"])))
 
     out: dict[str, Any] = {}
     pairs = inputs["overlap_pairs"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 import subprocess
 import sys
 from pathlib import Path
@@ -67,6 +68,9 @@ def test_read_polygons_nan_and_codes_like_the_toolkit(tmp_path: Path) -> None:
     assert traj.codes.tolist() == [1, -1, -1, 0, 2, 0]
     np.testing.assert_array_equal(traj.boxes[1], [1, 2, 4, 4])  # axis-aligned box of the polygon
     np.testing.assert_array_equal(traj.boxes[2], [1, 1, 3, 4])
+    # The polygons themselves are kept (the overlap rasterises them) and written back.
+    np.testing.assert_array_equal(traj.shapes[2], [3, 1, 4, 2, 1, 5])
+    assert vf.format_vot_trajectory(traj).splitlines()[1] == "1.0,2.0,5.0,2.0,5.0,6.0,1.0,6.0"
 
 
 @pytest.mark.parametrize(("text", "line", "what"), [
@@ -75,7 +79,8 @@ def test_read_polygons_nan_and_codes_like_the_toolkit(tmp_path: Path) -> None:
     ("1\n5\n", 2, "unknown code"),
     ("1\n1,2,x,4\n", 2, "not numbers"),
     ("1\n1,2,3,4\n1,2\n", 3, "2 values"),
-    ("m0,0,2,2,1,3\n", 1, "masks are not supported"),
+    ("m0,0,2,2,1,9\n", 1, "run lengths cover 10 pixels"),
+    ("1\nm0,0,2\n", 2, "a mask needs"),
     ("1\n1,inf,3,4\n", 2, "infinite"),
 ])
 def test_read_malformed_names_file_line_and_expectation(tmp_path: Path, text: str, line: int,
@@ -88,10 +93,59 @@ def test_read_malformed_names_file_line_and_expectation(tmp_path: Path, text: st
     assert str(path) in msg and f"line {line}" in msg and what in msg and "expected" in msg
 
 
-def test_read_rejects_binary_and_missing_files(tmp_path: Path) -> None:
+def _binary(frames: list) -> bytes:
+    """vot-toolkit's binary trajectory of ``frames`` (codes, boxes, polygons, (x, y, w, h,
+    rle) masks), packed here from its documented layout."""
+    out = [struct.pack("<hI", 1, len(frames))]
+    for f in frames:
+        if isinstance(f, int):
+            out.append(struct.pack("<BI", 0, f))
+        elif isinstance(f, tuple):
+            x, y, w, h, rle = f
+            out.append(struct.pack(f"<BhhHHH{len(rle)}H", 3, x, y, w, h, len(rle), *rle))
+        elif len(f) == 4:
+            out.append(struct.pack("<Bffff", 1, *f))
+        else:
+            out.append(struct.pack(f"<BH{len(f)}f", 2, len(f) // 2, *f))
+    return b"".join(out)
+
+
+def test_binary_results_read_like_text(tmp_path: Path) -> None:
+    frames = [1, [10.5, 20.0, 30.1, 40.0], [1.0, 2.0, 5.0, 2.0, 5.0, 6.0, 1.0, 6.0],
+              (3, -2, 3, 2, [1, 2, 3]), [math.nan, 0.0, 1.0, 1.0], 2, 0]
+    binary = tmp_path / "seq_001.bin"
+    binary.write_bytes(_binary(frames))
+    text = tmp_path / "seq_001.txt"
+    text.write_text("1\n10.5,20.0,30.1,40.0\n1,2,5,2,5,6,1,6\nm3,-2,3,2,1,2,3\nnan,0,1,1\n2\n0\n")
+    a, b = vf.read_vot_trajectory(binary), vf.read_vot_trajectory(text)
+    assert a.codes.tolist() == b.codes.tolist() == [1, -1, -1, -1, 0, 2, 0]
+    np.testing.assert_array_equal(a.boxes[1], np.float32([10.5, 20.0, 30.1, 40.0]))
+    np.testing.assert_array_equal(a.shapes[2], b.shapes[2])
+    np.testing.assert_array_equal(a.shapes[3].mask, [[0, 1, 1], [0, 0, 0]])
+    assert a.shapes[3].offset == b.shapes[3].offset == (3, -2)
+    # The text written from either is the same (float32 values as the toolkit writes them).
+    assert vf.format_vot_trajectory(a) == vf.format_vot_trajectory(b)
+    assert vf.format_vot_trajectory(a).splitlines()[1:4] == [
+        "10.5,20.0,30.100000381469727,40.0", "1.0,2.0,5.0,2.0,5.0,6.0,1.0,6.0",
+        "m3,-2,3,2,1,2,3"]
+    # vot evaluate's .bin is found where there is no .txt.
+    root = tmp_path / "ws"
+    path = vf.vot_trajectory_path(root, "t", "baseline", "seq")
+    path.parent.mkdir(parents=True)
+    path.with_suffix(".bin").write_bytes(binary.read_bytes())
+    assert vf.vot_result_path(root, "t", "baseline", "seq").suffix == ".bin"
+
+
+def test_read_rejects_broken_binary_and_missing_files(tmp_path: Path) -> None:
     path = tmp_path / "seq_001.bin"
-    path.write_bytes(b"\x01\x00\x02\x00\x00\x00")
-    with pytest.raises(ValueError, match="binary"):
+    path.write_bytes(b"\x01\x00\x02\x00\x00\x00\x00")
+    with pytest.raises(ValueError, match="ends early"):
+        vf.read_vot_trajectory(path)
+    path.write_bytes(_binary([1]) + b"\x00")
+    with pytest.raises(ValueError, match="bytes after"):
+        vf.read_vot_trajectory(path)
+    path.write_bytes(_binary([1]).replace(b"\x00\x01\x00\x00\x00", b"\x00\x07\x00\x00\x00"))
+    with pytest.raises(ValueError, match="unknown code 7"):
         vf.read_vot_trajectory(path)
     with pytest.raises(ValueError, match="cannot read"):
         vf.read_vot_trajectory(tmp_path / "missing.txt")
@@ -232,7 +286,7 @@ def _read_inputs(fix: dict, tmp_path: Path) -> list[tuple[dict, np.ndarray, list
             # Our writer reproduces the file the toolkit read.
             vf.write_vot_trajectory(path.with_suffix(".again"), runs[-1])
             assert path.with_suffix(".again").read_text() == path.read_text()
-        out.append((s, vf.read_vot_trajectory(gt_path).boxes, runs))
+        out.append((s, vf.read_vot_trajectory(gt_path).regions(), runs))
     return out
 
 
@@ -243,10 +297,13 @@ def test_matches_vot_toolkit_reference(tmp_path: Path) -> None:
     seqs = _read_inputs(fix, tmp_path)
 
     pairs = fix["inputs"]["overlap_pairs"]
-    nanbox = [[math.nan if v is None else v for v in row] for row in pairs["a"] + pairs["b"]]
+    nanbox = [None if row is None else [math.nan if v is None else v for v in row]
+              for row in pairs["a"] + pairs["b"]]
     n = len(pairs["a"])
     ours = [va.vot_overlap([nanbox[i]], [nanbox[n + i]], tuple(bd) if bd else None)[0]
             for i, bd in enumerate(pairs["bounds"])]
+    # Polygons are in the fixture, against rectangles and polygons (rasterised, not boxes).
+    assert sum(row is not None and len(row) > 4 for row in pairs["a"]) >= 300
     np.testing.assert_allclose(ours, ref["overlaps"], rtol=0, atol=TOL)
 
     for key, entry in fix["analyses"]:
@@ -279,8 +336,12 @@ def test_matches_vot_toolkit_reference(tmp_path: Path) -> None:
             else:
                 assert va.eao_score(curve, entry["low"], entry["high"]) == pytest.approx(
                     ref[key], abs=TOL), key
-    # The fixture really exercises failures, repetitions and the no-failure case.
+    # The fixture really exercises failures, repetitions and the no-failure case, and
+    # failures on polygon ground truth, with box and polygon predictions.
     assert ref["cumulative_failures"] > 0 and ref["ar"]["delta"]["failures"] == 0
+    assert ref["ar"]["hotel"]["failures"] > 0 and ref["ar"]["india"]["failures"] > 0
+    assert any("," in line and line.count(",") == 7 for _, _, runs in seqs
+               for line in vf.format_vot_trajectory(runs[-1]).splitlines())
 
 
 @needs_vot

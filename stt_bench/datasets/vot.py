@@ -2,8 +2,11 @@
 
 Each ground-truth line is a box (4 numbers ``x, y, w, h``) or a polygon (6 or more numbers,
 ``x1, y1, x2, y2, ...``; VOT2015-2019 rotated rectangles have 8); a polygon becomes the
-axis-aligned box of its corners. Frames are in ``color/`` (VOT2020+), ``img/`` or the sequence
-folder itself. ``list.txt`` at the root, when present, names the sequences and their order.
+axis-aligned box of its corners in ``ground_truth`` (what trackers are given and OPE-style
+scores use), and the regions as the file has them are kept in ``meta["regions"]`` (what the
+VOT supervised run and analysis use, as vot-toolkit does). Frames are in ``color/``
+(VOT2020+), ``img/`` or the sequence folder itself. ``list.txt`` at the root, when present,
+names the sequences and their order.
 Per-frame tags (``occlusion.tag``, ``illum_change.tag``, ``size_change.tag``,
 ``motion_change.tag``, ``camera_motion.tag``; ``.label`` in VOT2013) become frame attributes.
 
@@ -33,7 +36,7 @@ from stt_bench.datasets.fileio import (
 )
 
 __all__ = ["VOT_ATTRIBUTES", "VOT_REGIONS", "VOT_TAGS", "load_vot", "load_vot_sequence",
-           "parse_vot_ground_truth"]
+           "parse_vot_ground_truth", "read_vot_regions"]
 
 VOT_TAGS: dict[str, str] = {
     "occlusion": "OCC",
@@ -62,14 +65,22 @@ VOT_REGIONS = replace(GROUND_TRUTH, hint=_HINT, columns=_is_region)
 _TAGS = replace(GROUND_TRUTH, hint="expected one 0 or 1 per frame")
 
 
-def parse_vot_ground_truth(path: Path) -> np.ndarray:
-    """VOT ground truth as N x 4 ``[x, y, w, h]`` (polygons converted; NaN rows kept)."""
+def read_vot_regions(path: Path) -> np.ndarray | list[list[float]]:
+    """VOT ground truth as the file has it: an N x 4 / N x 2k array, or per-row lists where
+    boxes and polygons are mixed (NaN rows kept)."""
     text_lines = read_text(path).splitlines()
     for lineno, line in enumerate(text_lines, start=1):
         if line.lstrip().startswith("m"):
             raise DatasetError(f"{path}:{lineno}: a segmentation mask (VOT2020 'm...' line); "
                                f"masks are not supported: {_HINT}")
-    rows = read_number_table(path, VOT_REGIONS)
+    return read_number_table(path, VOT_REGIONS)
+
+
+def parse_vot_ground_truth(path: Path,
+                           rows: np.ndarray | list[list[float]] | None = None) -> np.ndarray:
+    """VOT ground truth as N x 4 ``[x, y, w, h]`` (polygons converted; NaN rows kept);
+    ``rows``: :func:`read_vot_regions` of the file when already read."""
+    rows = read_vot_regions(path) if rows is None else rows
     if isinstance(rows, np.ndarray):
         return rows if rows.shape[1] == 4 else polygon_to_box(rows)
     out = np.empty((len(rows), 4), dtype=np.float64)
@@ -96,7 +107,8 @@ def _read_tag(path: Path, n: int) -> np.ndarray:
 def load_vot_sequence(folder: Path) -> Sequence:
     """One VOT sequence folder."""
     gt = folder / "groundtruth.txt"
-    boxes = parse_vot_ground_truth(gt)
+    regions = read_vot_regions(gt)
+    boxes = parse_vot_ground_truth(gt, regions)
     n = len(boxes)
     frame_dir, frames = list_frames(folder, ("color", "img"))
     selected = [p for _, p in frames]
@@ -119,8 +131,15 @@ def load_vot_sequence(folder: Path) -> Sequence:
     return Sequence(
         name=folder.name, frames=selected, ground_truth=boxes, attributes=attributes,
         frame_attributes=frame_attrs, image_size=image_size(selected[0]) if selected else None,
-        meta={"layout": "vot", "folder": str(folder), "gt_file": str(gt), "origin": 0},
+        meta={"layout": "vot", "folder": str(folder), "gt_file": str(gt), "origin": 0,
+              **({} if _boxes_only(regions) else {"regions": regions})},
     )
+
+
+def _boxes_only(rows: np.ndarray | list[list[float]]) -> bool:
+    if isinstance(rows, np.ndarray):
+        return rows.shape[1] == 4
+    return all(len(r) == 4 for r in rows)
 
 
 def _listed(root: Path, list_file: Path) -> list[Path]:

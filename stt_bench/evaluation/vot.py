@@ -8,22 +8,26 @@ No code is taken from the toolkit; the definitions are:
 Raw results (one line per frame of ``<seq>_001.txt``)
     ``1`` the tracker was (re)initialised on this frame, ``2`` failure on this frame (the
     predicted region had overlap 0 with the ground truth), ``0`` frame not tracked (skipped
-    after a failure), otherwise the predicted region ``x,y,w,h``. 8-value (or any even
-    count >= 6) polygons are read as their axis-aligned box (our datasets load VOT polygons
-    the same way); vot-toolkit rasterises the polygon instead, so only boxes match it
-    exactly. A region with a NaN reads as code ``0``, as vot-toolkit reads it.
+    after a failure), otherwise the predicted region: a rectangle ``x,y,w,h``, a polygon
+    ``x1,y1,x2,y2,x3,y3,...`` or a VOTS mask ``mX,Y,W,H,RLE...``; the toolkit's binary
+    ``.bin`` files too. Polygons and masks are kept as they are (not reduced to a box), as is
+    the ground truth's polygons. A region with a NaN reads as code ``0``, as vot-toolkit
+    reads it.
 
-Overlap (:func:`vot_overlap`)
+Overlap (:func:`vot_overlap`, :mod:`stt_bench.regions`)
     vot-toolkit's rasterised IoU, not the continuous IoU of :func:`stt_bench.boxes.iou`:
-    coordinates are taken as float32 (as the toolkit stores them), each of x, y, w, h is
-    rounded half-to-even, a box covers the pixels ``x .. x+w-1`` by ``y .. y+h-1`` (w, h
-    count pixels), both are clipped to the image (``bounds = (width, height)``), and
-    IoU = |A and B| / |A or B| in pixels. A special entry or NaN box is an empty region
-    whose bounding box is the single pixel (0, 0). Quirks kept for exact agreement: when
-    the union of the two bounding boxes is at most one pixel wide or high the overlap is 1
-    (two empty regions are "identical"); when the clipped union is at most one pixel wide
-    or high it is 0; without bounds and with a union reaching left of / above 0 the toolkit
-    clips the right/bottom edge in mixed coordinates, which is reproduced too.
+    coordinates are taken as float32 (as the toolkit stores them) and rounded
+    half-to-even; a box covers the pixels ``x .. x+w-1`` by ``y .. y+h-1`` (w, h count
+    pixels), a polygon is scan-filled at integer rows, a mask is its pixels; both regions
+    are clipped to the image (``bounds = (width, height)``), and IoU = |A and B| / |A or B|
+    in pixels. A special entry or NaN region is an empty region whose bounding box is the
+    single pixel (0, 0). Quirks kept for exact agreement: when the union of the two bounding
+    boxes is at most one pixel wide or high the overlap is 1 (two empty regions are
+    "identical"); when the clipped union is at most one pixel wide or high it is 0; without
+    bounds and with a union reaching left of / above 0 the toolkit clips a rectangle's
+    right/bottom edge in mixed coordinates, which is reproduced too. The same overlap
+    detects failures in the run (:class:`stt_bench.experiments.vot.VotSupervised`), so a
+    reset happens exactly where the toolkit's would.
 
 Accuracy (:func:`accuracy`, vot ``compute_accuracy``)
     Mean overlap over the frames that hold a region, leaving out: failure frames, skipped
@@ -76,7 +80,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stt_bench.boxes import polygon_to_box
+from stt_bench.regions import (
+    Bounds,
+    Mask,
+    Region,
+    as_regions,
+    rectangle_overlaps,
+    region_overlaps,
+)
 from stt_bench.results.vot_files import (
     REGION,
     TrajectoryCodes,
@@ -110,101 +121,55 @@ DEFAULT_EAO_LOW = 100
 DEFAULT_EAO_HIGH = 356
 
 
-Bounds = tuple[int, int] | None
+GroundTruth = np.ndarray | Sequence
 
 
-def _as_regions(regions: np.ndarray | Sequence, n: int | None = None) -> np.ndarray:
-    """Ground truth as (N, 4) boxes; (N, 2k) polygons become their axis-aligned box."""
-    arr = np.asarray(regions, dtype=np.float64)
-    if arr.ndim == 1:
-        arr = arr[None, :]
-    if arr.ndim != 2 or arr.shape[1] < 4 or arr.shape[1] % 2:
-        raise ValueError(f"expected regions of shape (N, 4) or (N, 2k), got {arr.shape}")
-    if arr.shape[1] > 4:
-        arr = polygon_to_box(arr)  # NaN corners propagate to a NaN (empty) box
-    if n is not None and arr.shape[0] != n:
-        raise ValueError(f"ground truth has {arr.shape[0]} frames, the trajectory {n}")
-    return arr
+def _as_regions(regions: GroundTruth, n: int | None = None) -> np.ndarray | list[Region]:
+    """Ground truth as (N, 4) boxes when it is boxes, else per-frame regions (polygons and
+    masks kept as they are, NaN rows empty)."""
+    arr: np.ndarray | None = None
+    if isinstance(regions, np.ndarray):
+        arr = regions.astype(np.float64)
+    elif not any(r is None or isinstance(r, Mask) for r in regions):
+        try:  # rows of one length: an array
+            arr = np.asarray(regions, dtype=np.float64)
+        except ValueError:
+            arr = None
+    if arr is not None:
+        if arr.ndim == 1:
+            arr = arr[None, :]
+        if arr.ndim != 2 or not (arr.shape[1] == 4 or (arr.shape[1] >= 6
+                                                       and arr.shape[1] % 2 == 0)):
+            raise ValueError(f"expected regions of shape (N, 4) or (N, 2k), k >= 3, "
+                             f"got {arr.shape}")
+    out: np.ndarray | list[Region] = (as_regions(regions) if arr is None
+                                      else arr if arr.shape[1] == 4 else as_regions(arr))
+    if n is not None and len(out) != n:
+        raise ValueError(f"ground truth has {len(out)} frames, the trajectory {n}")
+    return out
 
 
-def _pixel_span(start: np.ndarray, size: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The [begin, end) pixel range, in raster coordinates, that vot-toolkit's rectangle
-    rasteriser fills along one axis of a raster spanning absolute pixels lo..hi (n = hi-lo+1).
+def vot_overlap(a: GroundTruth, b: GroundTruth, bounds: Bounds = None) -> np.ndarray:
+    """vot-toolkit's overlap of paired regions, optionally clipped to an image of
+    ``bounds = (width, height)``: (N, 4) boxes (a row with a non-finite value is an empty
+    region), (N, 2k) polygons, or per-frame region lists (see :mod:`stt_bench.regions`).
 
-    Its right edge is clipped to ``hi`` *in raster coordinates* (only different from the
-    plain clip when lo < 0, i.e. unbounded with negative coordinates) and then used as a
-    numpy slice end, so a negative end counts from the end of the raster.
+    This is what the toolkit uses both to detect failures (overlap <= 0) and in the analysis.
     """
-    last = start + size - 1
-    begin = np.maximum(0.0, start - lo)
-    end = np.minimum(hi, last - lo) + 1
-    end = np.clip(np.where(end < 0, end + n, end), 0, n)
-    begin = np.minimum(begin, n)
-    return begin, np.maximum(end, begin)
+    ra, rb = _as_regions(a), _as_regions(b)
+    if isinstance(ra, np.ndarray) and isinstance(rb, np.ndarray):
+        if ra.shape != rb.shape:
+            raise ValueError(f"paired regions differ in shape: {ra.shape} vs {rb.shape}")
+        return rectangle_overlaps(ra, rb, bounds)
+    return region_overlaps(list(ra), list(rb), bounds)
 
 
-def vot_overlap(a: np.ndarray | Sequence, b: np.ndarray | Sequence,
-                bounds: Bounds = None) -> np.ndarray:
-    """vot-toolkit's overlap of paired boxes (N x 4 each; a row with a non-finite value is an
-    empty region), optionally clipped to an image of ``bounds = (width, height)``.
-
-    See the module docstring for the pixel conventions; this is what the toolkit uses both
-    to detect failures (overlap <= 0) and in the analysis.
-    """
-    a = _as_regions(a)
-    b = _as_regions(b)
-    if a.shape != b.shape:
-        raise ValueError(f"paired regions differ in shape: {a.shape} vs {b.shape}")
-    empty_a = ~np.isfinite(a).all(axis=1)
-    empty_b = ~np.isfinite(b).all(axis=1)
-    # The toolkit stores regions as float32 and rounds each value half-to-even (np.round).
-    ra = np.round(np.where(empty_a[:, None], 0.0, a).astype(np.float32)).astype(np.float64)
-    rb = np.round(np.where(empty_b[:, None], 0.0, b).astype(np.float32)).astype(np.float64)
-
-    # Inclusive pixel bounding boxes; an empty region's is the single pixel (0, 0).
-    def extent(r: np.ndarray, empty: np.ndarray) -> tuple[np.ndarray, ...]:
-        left, top = r[:, 0], r[:, 1]
-        right = np.where(empty, 0.0, left + r[:, 2] - 1)
-        bottom = np.where(empty, 0.0, top + r[:, 3] - 1)
-        return left, top, right, bottom
-
-    la, ta, rra, ba = extent(ra, empty_a)
-    lb, tb, rrb, bb = extent(rb, empty_b)
-    u0, u1 = np.minimum(la, lb), np.minimum(ta, tb)
-    u2, u3 = np.maximum(rra, rrb), np.maximum(ba, bb)
-    identical = (u0 >= u2) | (u1 >= u3)  # toolkit: "two empty regions are identical" -> 1
-    if bounds is not None:
-        width, height = bounds
-        u0, u1 = np.maximum(0.0, u0), np.maximum(0.0, u1)
-        u2, u3 = np.minimum(width - 1.0, u2), np.minimum(height - 1.0, u3)
-    outside = (u0 >= u2) | (u1 >= u3)  # raster area degenerate -> 0
-    nx, ny = u2 - u0 + 1, u3 - u1 + 1
-
-    def mask_spans(r: np.ndarray, empty: np.ndarray) -> tuple[np.ndarray, ...]:
-        x, y, w, h = r.T
-        # The rasteriser draws nothing when the box misses the raster on either axis.
-        miss = empty | (x > u2) | (x + w - 1 < u0) | (y > u3) | (y + h - 1 < u1)
-        cx0, cx1 = _pixel_span(x, w, u0, u2, nx)
-        cy0, cy1 = _pixel_span(y, h, u1, u3, ny)
-        cx1 = np.where(miss, cx0, cx1)
-        return cx0, cx1, cy0, cy1
-
-    ax0, ax1, ay0, ay1 = mask_spans(ra, empty_a)
-    bx0, bx1, by0, by1 = mask_spans(rb, empty_b)
-    area_a = (ax1 - ax0) * (ay1 - ay0)
-    area_b = (bx1 - bx0) * (by1 - by0)
-    inter = (np.clip(np.minimum(ax1, bx1) - np.maximum(ax0, bx0), 0, None)
-             * np.clip(np.minimum(ay1, by1) - np.maximum(ay0, by0), 0, None))
-    union = area_a + area_b - inter
-    with np.errstate(invalid="ignore", divide="ignore"):
-        iou = np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
-    return np.where(identical, 1.0, np.where(outside, 0.0, iou))
-
-
-def _overlaps(trajectory: VotTrajectory, gt: np.ndarray | Sequence, bounds: Bounds) -> np.ndarray:
+def _overlaps(trajectory: VotTrajectory, gt: GroundTruth, bounds: Bounds) -> np.ndarray:
     """Per-frame overlap of a trajectory with its ground truth; code frames are empty regions."""
-    return vot_overlap(trajectory.boxes, _as_regions(gt, len(trajectory)), bounds)
+    regions = _as_regions(gt, len(trajectory))
+    if isinstance(regions, np.ndarray) and not trajectory.shapes:
+        return rectangle_overlaps(trajectory.boxes, regions, bounds)
+    return region_overlaps(trajectory.regions(), list(regions), bounds)
 
 
 def _accuracy_mask(codes: np.ndarray, burnin: int, ignore_unknown: bool) -> np.ndarray:
@@ -218,14 +183,15 @@ def _accuracy_mask(codes: np.ndarray, burnin: int, ignore_unknown: bool) -> np.n
     return mask
 
 
-def accuracy(trajectory: TrajectoryLike, gt: np.ndarray | Sequence, burnin: int = DEFAULT_BURNIN,
+def accuracy(trajectory: TrajectoryLike, gt: GroundTruth, burnin: int = DEFAULT_BURNIN,
              ignore_unknown: bool = True, bounds: Bounds = None) -> float:
     """Supervised accuracy of one run: mean :func:`vot_overlap` over the frames that count
     (not failures, not skipped when ``ignore_unknown``, not in the ``burnin`` frames from
     each initialisation, init frame included); 0.0 when no frame counts.
 
-    ``gt``: (N, 4) boxes, NaN rows where unknown. ``bounds``: (width, height) of the images;
-    vot-toolkit clips to them by default (``bounded: true``), so pass them to match it.
+    ``gt``: (N, 4) boxes or (N, 2k) polygons, NaN rows where unknown, or per-frame regions.
+    ``bounds``: (width, height) of the images; vot-toolkit clips to them by default
+    (``bounded: true``), so pass them to match it.
     """
     if burnin < 0:
         raise ValueError(f"burnin must be >= 0, got {burnin}")
@@ -257,7 +223,7 @@ class ARResult:
     length: float
 
 
-def sequence_ar(trajectories: Sequence[TrajectoryLike], gt: np.ndarray | Sequence,
+def sequence_ar(trajectories: Sequence[TrajectoryLike], gt: GroundTruth,
                 burnin: int = DEFAULT_BURNIN, ignore_unknown: bool = True, bounds: Bounds = None,
                 sensitivity: float = DEFAULT_SENSITIVITY) -> ARResult:
     """One sequence's AR over its repetitions (vot ``AccuracyRobustness``): accuracy and
@@ -268,7 +234,7 @@ def sequence_ar(trajectories: Sequence[TrajectoryLike], gt: np.ndarray | Sequenc
     regions = _as_regions(gt)
     acc = float(np.mean([accuracy(t, regions, burnin, ignore_unknown, bounds) for t in trajs]))
     fails = float(np.mean([robustness(t) for t in trajs]))
-    length = regions.shape[0]
+    length = len(regions)
     return ARResult(acc, fails, ar_robustness(fails, length, sensitivity), float(length))
 
 
@@ -293,7 +259,7 @@ def cumulative_failures(results: Sequence[ARResult]) -> float:
     return float(sum(r.failures for r in results))
 
 
-def eao_segments(trajectory: TrajectoryLike, gt: np.ndarray | Sequence,
+def eao_segments(trajectory: TrajectoryLike, gt: GroundTruth,
                  bounds: Bounds = None) -> list[tuple[np.ndarray, bool]]:
     """The EAO segments of one run: (overlaps from an init frame on, ended-in-failure)."""
     traj = as_trajectory(trajectory)
@@ -310,7 +276,7 @@ def eao_segments(trajectory: TrajectoryLike, gt: np.ndarray | Sequence,
     return segments
 
 
-def eao_curve(trajectories: Sequence[TrajectoryLike], gts: Sequence[np.ndarray | Sequence],
+def eao_curve(trajectories: Sequence[TrajectoryLike], gts: Sequence[GroundTruth],
               bounds: Sequence[Bounds] | Bounds = None) -> np.ndarray:
     """Expected average overlap per sequence length (vot ``EAOCurve``).
 

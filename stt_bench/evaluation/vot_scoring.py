@@ -12,7 +12,7 @@ import numpy as np
 from stt_bench.datasets.base import Dataset
 from stt_bench.evaluation import bootstrap_difference
 from stt_bench.evaluation import vot as va
-from stt_bench.experiments.vot import VotSupervised
+from stt_bench.experiments.vot import VotSupervised, vot_ground_truth
 from stt_bench.results import vot_files as vf
 from stt_bench.results.store import ResultStore
 from stt_bench.results.timing import fps_summary
@@ -67,6 +67,8 @@ def evaluate_vot(dataset: Dataset, results_dir: Path, experiment: VotSupervised,
             runs = []
             for index in range(1, experiment.repetitions + 1):
                 path = store.run_path(dataset.name, name, seq.name, experiment.folder, index)
+                if not path.is_file() and path.with_suffix(".bin").is_file():
+                    path = path.with_suffix(".bin")  # vot evaluate's binary results
                 if store.run_path(dataset.name, name, seq.name, experiment.folder, index,
                                   ".error").is_file():
                     failed.append(seq.name)
@@ -82,7 +84,7 @@ def evaluate_vot(dataset: Dataset, results_dir: Path, experiment: VotSupervised,
                 if seq.name not in failed:
                     missing.append(seq.name)
                 continue
-            gt = np.asarray(seq.ground_truth, dtype=np.float64)
+            gt = vot_ground_truth(seq)  # polygons as the toolkit scores them
             bd = seq.frame_size()
             seqs.append(seq.name)
             per_seq.append(va.sequence_ar(runs, gt, burnin=experiment.burnin, bounds=bd))

@@ -15,7 +15,16 @@ from stt_bench.datasets.base import Sequence
 from stt_bench.execution.loop import FramePrefetcher, timed_init, timed_update
 from stt_bench.experiments.base import Experiment, RunPlan, RunRecord
 
-__all__ = ["VotOptions", "VotSupervised"]
+__all__ = ["VotOptions", "VotSupervised", "vot_ground_truth"]
+
+
+def vot_ground_truth(sequence: Sequence) -> np.ndarray | list[Any]:
+    """The regions VOT scores a sequence against, as vot-toolkit has them: the polygons a
+    VOT loader kept (``meta["regions"]``), else the (N, 4) boxes of ``ground_truth``."""
+    regions = sequence.meta.get("regions")
+    if regions is not None and len(regions) == len(sequence):
+        return regions
+    return np.asarray(sequence.ground_truth, dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -33,8 +42,12 @@ class VotSupervised(Experiment):
     """VOT's reset-based (supervised) protocol: a failure (overlap 0 with the ground truth)
     is recorded, and the tracker is initialised again ``skip`` frames later.
 
-    Overlaps are vot-toolkit's (pixel IoU, bounded by the image): see
-    :mod:`stt_bench.evaluation.vot`, which also scores the runs (accuracy, robustness, EAO).
+    Overlaps are vot-toolkit's (pixel IoU, bounded by the image) with the regions it has:
+    the ground truth's polygons (:func:`vot_ground_truth`) against the tracker's box, so a
+    failure is recorded on exactly the frame the toolkit's run records it; see
+    :mod:`stt_bench.regions` and :mod:`stt_bench.evaluation.vot`, which also scores the runs
+    (accuracy, robustness, EAO). The tracker is (re)initialised with the axis-aligned box of
+    the region, as ``stt-bench serve`` gives it a polygon the toolkit sends.
     ``repetitions`` runs per sequence, each with its own seed (VOT runs 15 for stochastic
     trackers). The tracker's ``init`` is called again on each re-initialisation.
     """
@@ -69,7 +82,7 @@ class VotSupervised(Experiment):
 
     def execute(self, tracker: Tracker, sequence: Sequence, plan: RunPlan,
                 on_frame: Callable[[], None] | None = None) -> RunRecord:
-        from stt_bench.evaluation.vot import vot_overlap
+        from stt_bench.regions import as_regions, region_overlap
         from stt_bench.results.vot_files import (
             TrajectoryCodes,
             format_vot_times,
@@ -77,6 +90,7 @@ class VotSupervised(Experiment):
         )
 
         gt = np.asarray(sequence.ground_truth, dtype=np.float64)
+        regions = as_regions(vot_ground_truth(sequence))
         bounds = sequence.frame_size()
         entries: list[Any] = []
         times = np.full(len(gt), np.nan)
@@ -93,7 +107,7 @@ class VotSupervised(Experiment):
                         next_init = k + 1
                 elif tracking:
                     box, _, times[k] = timed_update(tracker, image, k)
-                    if vot_overlap(box[None], gt[k][None], bounds)[0] <= 0:
+                    if region_overlap(box, regions[k], bounds) <= 0:
                         entries.append(int(TrajectoryCodes.FAILURE))
                         tracking, next_init = False, k + self.skip
                     else:
