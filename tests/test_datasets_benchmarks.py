@@ -402,6 +402,26 @@ def test_uav123_equals_got10k_with_subsequence_ranges(tmp_path: Path) -> None:
     _compare_otb("UAV123 (got10k-uav preset)", ds, boxes, exp, "got10k-uav")
 
 
+def test_uav20l_equals_got10k(tmp_path: Path) -> None:
+    from got10k.datasets import UAV123
+    from got10k.experiments import ExperimentUAV123
+
+    rng = np.random.default_rng(14)
+    root = tmp_path / "UAV123"
+    gt = _gt(rng, 1717)  # car3, UAV20L's shortest video, whole
+    gt[rng.random(len(gt)) < 0.05] = np.nan
+    gt[0] = [20, 20, 40, 40]
+    _frames(root / "data_seq" / "UAV123" / "car3", range(1, 1718), "%06d.jpg")
+    _save(root / "anno" / "UAV20L" / "car3.txt", gt, "%.2f")
+    for extra in ("readme.txt", "license.txt"):  # got10k wants > 3 entries at the root
+        (root / extra).write_text("")
+    ds = load_uav123(root, name="uav20l", version="UAV20L")
+    assert ds.names() == ["car3"] and ds.preset == "got10k-uav"
+    exp = _otb_experiment(ExperimentUAV123, UAV123(str(root), "UAV20L"), tmp_path / "res",
+                          tmp_path / "rep")
+    _compare_otb("UAV20L (got10k-uav preset)", ds, {"car3": _pred(rng, gt)}, exp, "got10k-uav")
+
+
 def test_uav123_tables_equal_got10k_config() -> None:
     meta = json.loads((Path(got10k.__file__).parent / "datasets" / "uav123.json").read_text())
     ours = {f"{v}_{k}": (a, b) for v, parts in UAV123_SUBSEQUENCES.items()
@@ -414,24 +434,25 @@ def test_uav123_tables_equal_got10k_config() -> None:
 # --- NfS, TC-128, DTB70 -----------------------------------------------------------------
 
 
-def test_nfs_equals_got10k(tmp_path: Path) -> None:
+@pytest.mark.parametrize("fps", [30, 240])
+def test_nfs_equals_got10k(tmp_path: Path, fps: int) -> None:
     from got10k.datasets import NfS
     from got10k.experiments import ExperimentNfS
 
     rng = np.random.default_rng(8)
-    gts = {}
+    per_frame = 8 if fps == 30 else 1  # the 30 FPS folder carries the 240 FPS annotation
     for name, n in (("Basketball", 12), ("bee", 7)):
-        _frames(tmp_path / name / "30" / name, range(1, n + 1), "%05d.jpg")
-        gt = _gt(rng, n * 8)  # the 30 FPS folder carries the 240 FPS annotation
+        _frames(tmp_path / name / str(fps) / name, range(1, n + 1), "%05d.jpg")
+        gt = _gt(rng, n * per_frame)
         lines = [f"{i} {x:.2f} {y:.2f} {x + w:.2f} {y + h:.2f} {i} 0 0 0 \"person\""
                  for i, (x, y, w, h) in enumerate(gt, start=1)]
-        (tmp_path / name / "30" / f"{name}.txt").write_text("\n".join(lines) + "\n")
-        gts[name] = gt
-    ds = load_nfs(tmp_path)
+        (tmp_path / name / str(fps) / f"{name}.txt").write_text("\n".join(lines) + "\n")
+    ds = load_nfs(tmp_path, fps=fps)
     assert [len(s) for s in ds] == [12, 7]
     boxes = {s.name: _pred(rng, s.ground_truth) for s in ds}
-    exp = _otb_experiment(ExperimentNfS, NfS(str(tmp_path), 30), tmp_path / "r", tmp_path / "p")
-    _compare_otb("NfS 30 (got10k preset)", ds, boxes, exp, "got10k")
+    exp = _otb_experiment(ExperimentNfS, NfS(str(tmp_path), fps), tmp_path / "r",
+                          tmp_path / "p")
+    _compare_otb(f"NfS {fps} (got10k preset)", ds, boxes, exp, "got10k")
 
 
 def test_tc128_equals_got10k(tmp_path: Path) -> None:

@@ -297,7 +297,9 @@ def load_trackingnet(root: Path | None, *, name: str = "trackingnet", subset: st
         raise DatasetError(f"{root}: not a TrackingNet folder; expected {root / want / 'anno'} "
                            f"and {root / want / 'frames'} (anno/<seq>.txt, "
                            "frames/<seq>/0.jpg ...)")
-    test = subset == "test"
+    # the test set's anno holds the first box only; a TRAIN_<i> chunk given as the root is
+    # read whole whichever name it was given under
+    test = subset == "test" and not chunks[0].name.startswith("TRAIN")
     seqs = []
     for chunk in chunks:
         for gt in sorted((chunk / "anno").glob("*.txt")):
