@@ -202,6 +202,49 @@ def test_served_dsst_equals_in_process_dsst(sequence, dsst_direct) -> None:
     assert served_conf == confidences
 
 
+def test_served_trackers_one_per_object_added_and_dropped(sequence, dsst_direct) -> None:
+    """Multi-object TraX: each object its own tracker (its boxes are the single-object run's),
+    an object added on a frame starts there, an initialize drops the others."""
+    frames, gt = sequence
+    expected, _ = dsst_direct
+    late = in_process("dsst", frames[3:], gt[3], seed=8)[0]
+    proc = subprocess.Popen([*SERVE, "--tracker", "dsst"], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=REPO)
+
+    def image(k: int) -> dict:
+        return {"color": trax.MemoryImage.create(frames[k])}
+
+    def boxes(answer: list) -> list[list[float]]:
+        return [[float(v) for v in props["stt.box"].split(",")] for _, props in answer]
+
+    try:
+        client = trax.client.Client(stream=(proc.stdin.fileno(), proc.stdout.fileno()),
+                                    log=lambda text: None)
+        assert client.get("multiobject")
+        obj = [(trax.Rectangle.create(*gt[0]), {})]
+        answer, _ = client.initialize(image(0), obj, {"stt.seed": "7"})
+        assert len(answer) == 1
+        first, second = [], []
+        for k in range(1, len(frames)):
+            new = [(trax.Rectangle.create(*gt[3]), {})] if k == 3 else []
+            answer, _ = client.frame(image(k), {}, new)
+            assert len(answer) == (1 if k < 3 else 2)
+            first.append(boxes(answer)[0])
+            if k >= 3:
+                second.append(boxes(answer)[1])
+        answer, _ = client.initialize(image(0), obj, {})
+        assert len(answer) == 1  # the added object is gone
+        answer, _ = client.frame(image(1), {}, [])
+        assert len(answer) == 1
+        client.quit()
+        assert proc.wait(timeout=10) == 0, proc.stderr.read().decode()
+    finally:
+        proc.kill()
+        proc.wait()
+    assert np.array_equal(np.asarray(first), expected[1:])
+    assert np.array_equal(np.asarray(second), late)  # seed 7 + 1: the second object's
+
+
 def test_bad_tracker_name_fails_before_the_handshake() -> None:
     proc = subprocess.run([*SERVE, "--tracker", "nope"], capture_output=True, text=True,
                           timeout=60, cwd=REPO, stdin=subprocess.DEVNULL)

@@ -4,14 +4,21 @@ This is how vot-toolkit (or any TraX client) evaluates our trackers: it starts
 ``stt-bench serve --tracker NAME`` (or ``python -m stt_bench.trax --tracker NAME``), talks
 TraX on the process's stdin / stdout and measures the time of each request itself.
 
+The server declares multi-object support (TraX 4, the VOTS protocol): vot-toolkit 0.9 only
+runs TraX trackers that do (see :mod:`stt_bench.trax.vot_runtime` for its supervised
+experiment), and a single-object client (one object per ``initialize``) sees no difference.
 What the server does, per TraX request:
 
-* ``initialize``: a **fresh** tracker is made (as the runner makes one per sequence) and
-  ``init`` is called with the frame and the box. The seed is the ``stt.seed`` property of the
-  request when the client sends one (stt-bench's own client sends its per-sequence job seed),
-  else ``--seed``. A second ``initialize`` in the same session (vot-toolkit's re-initialisation
-  after a failure) starts another fresh tracker.
-* ``frame``: ``update`` on the frame; the reply is the box as a TraX rectangle.
+* ``initialize``: every tracker of the session is closed and a **fresh** one is made per
+  object of the request (as the runner makes one per sequence), each ``init`` with the frame
+  and its object's box; an ``initialize`` is also how a client drops objects. The seed is the
+  ``stt.seed`` property of the request when the client sends one (stt-bench's own client
+  sends its per-sequence job seed), else ``--seed``; object k (0-based) gets seed + k, so a
+  single object gets the seed itself. A second ``initialize`` in the same session
+  (vot-toolkit's re-initialisation after a failure) starts from fresh trackers.
+* ``frame``: ``update`` of each tracker on the frame; objects the request adds get a fresh
+  tracker initialised on this frame, after the others. The reply holds one status per object,
+  in the order the client gave them: the box as a TraX rectangle.
 * ``quit`` / end of input: the process exits with status 0.
 
 Images arrive as files (vot-toolkit's choice), raw memory (RGB) or encoded buffers; all are
@@ -264,7 +271,7 @@ def serve(tracker_name: str, overrides: Mapping[str, Any] | None = None, seed: i
             print(message, file=sys.stderr)
             return 1
         finally:
-            close_tracker(session.tracker)
+            session.close()
 
 
 def _served_spec(tracker_name: str, overrides: Mapping[str, Any] | None, registry: Any,
@@ -293,7 +300,7 @@ def _open_server(trax: Any, tracker_name: str, spec: TrackerSpec, log: bool) -> 
         tracker_name=tracker_name, tracker_description=spec.description or tracker_name,
         tracker_family="stt-bench",
         metadata={"stt.bench": __version__, "stt.tracker": tracker_name,
-                  "stt.version": spec.version}, log=log)
+                  "stt.version": spec.version}, log=log, multiobject=True)
 
 
 def _answer(trax: Any, server: Any, session: _Session) -> int:
@@ -309,13 +316,14 @@ def _answer(trax: Any, server: Any, session: _Session) -> int:
         if request.type == trax.TraxStatus.INITIALIZE:
             server.status(session.initialize(request, image))
         else:
-            server.status(session.update(image))
+            server.status(session.update(request, image))
 
 
 class _Session:
-    """The served tracker of one TraX session and its frame count (for error messages).
+    """The served trackers of one TraX session, one per object, and the frame count (for
+    error messages).
 
-    Each ``initialize`` makes a fresh tracker, as the runner makes one per sequence, so a
+    Each ``initialize`` makes fresh trackers, as the runner makes one per sequence, so a
     re-initialisation (vot-toolkit's, after a failure) starts from a clean state.
     """
 
@@ -324,38 +332,53 @@ class _Session:
         self.spec = spec
         self.params = params
         self.seed = seed
-        self.tracker: Any = None
-        self.frame = 0  # 1-based frame of the current tracker; 0 before the first
+        self.trackers: list[Any] = []
+        self.session_seed = seed
+        self.frame = 0  # 1-based frame since the last initialize; 0 before the first
+
+    def close(self) -> None:
+        for tracker in self.trackers:
+            close_tracker(tracker)
+        self.trackers = []
+
+    def _start(self, objects: list[Any], image: np.ndarray) -> list[Any]:
+        """Fresh trackers for ``objects`` on ``image`` (exact ``stt.box`` first); their status."""
+        out = []
+        for region, object_props in objects:
+            box = text_to_box(object_props.get(PROP_BOX))
+            if box is None:
+                box = region_to_box(region)
+            tracker = self.spec.factory(self.params, self.session_seed + len(self.trackers))
+            self.trackers.append(tracker)
+            start = time.perf_counter()
+            tracker.init(image, box.copy())
+            seconds = time.perf_counter() - start
+            out += _reply(self.trax, box, float("nan"), seconds)
+        return out
 
     def initialize(self, request: Any, image: np.ndarray) -> list[Any]:
-        """A fresh tracker on ``image`` and the request's region (exact ``stt.box`` first)."""
+        """Fresh trackers on ``image``, one per object of the request."""
         if not request.objects:
             raise ValueError("initialize request without a region")
-        region, object_props = request.objects[0]
-        box = text_to_box(object_props.get(PROP_BOX))
-        if box is None:
-            box = region_to_box(region)
+        self.close()
         request_seed = request.properties.get(PROP_SEED)
-        close_tracker(self.tracker)
-        self.tracker = None
-        self.tracker = self.spec.factory(self.params, int(request_seed) if request_seed
-                                         else self.seed)
+        self.session_seed = int(request_seed) if request_seed else self.seed
         self.frame = 1
-        start = time.perf_counter()
-        self.tracker.init(image, box.copy())
-        seconds = time.perf_counter() - start
-        return _reply(self.trax, box, float("nan"), seconds)
+        return self._start(list(request.objects), image)
 
-    def update(self, image: np.ndarray) -> list[Any]:
-        """The tracker's box (and confidence) on the next frame."""
-        if self.tracker is None:
+    def update(self, request: Any, image: np.ndarray) -> list[Any]:
+        """Each tracker's box (and confidence) on the next frame; added objects start here."""
+        if not self.trackers:
             raise ValueError("frame request before initialize")
         self.frame += 1
-        start = time.perf_counter()
-        result = self.tracker.update(image)
-        seconds = time.perf_counter() - start
-        box, confidence = as_box(result)
-        return _reply(self.trax, box, confidence, seconds)
+        out = []
+        for tracker in list(self.trackers):
+            start = time.perf_counter()
+            result = tracker.update(image)
+            seconds = time.perf_counter() - start
+            box, confidence = as_box(result)
+            out += _reply(self.trax, box, confidence, seconds)
+        return out + self._start(list(request.objects or []), image)
 
 
 # --- command line: python -m stt_bench.trax (stt-bench serve shares the options) ---------
