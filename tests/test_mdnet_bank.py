@@ -14,6 +14,12 @@ from stt_mdnet.train import _Trainer, collect_domains, train, validation_split
 from tests.test_mdnet_train import _dataset, _params
 
 
+@pytest.fixture(autouse=True)
+def _own_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """train() keeps maps and banks under $STT_BENCH_CACHE: a test's own."""
+    monkeypatch.setenv("STT_BENCH_CACHE", str(tmp_path / "cache"))
+
+
 def _trainer(tmp_path: Path, **kw: object) -> _Trainer:
     torch.manual_seed(0)
     return _Trainer(collect_domains(_dataset()), tmp_path / "x.pt",

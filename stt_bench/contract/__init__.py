@@ -59,6 +59,7 @@ if TYPE_CHECKING:  # the lazy names below, for type checkers and readers
 _LAZY = {
     **dict.fromkeys(["load_otb"], "stt_bench.datasets.otb"),
     **dict.fromkeys(["sequence_curves"], "stt_bench.evaluation.metrics"),
+    **dict.fromkeys(["bootstrap_difference"], "stt_bench.evaluation.significance"),
     **dict.fromkeys(["FramePrefetcher", "TrackOutput", "TrackerError", "as_box", "timed_init",
                      "timed_update", "track_frames", "track_sequence"],
                     "stt_bench.execution.loop"),
@@ -93,6 +94,7 @@ __all__ = [
     "UpdateResult",
     "as_box",
     "box_to_text",
+    "bootstrap_difference",
     "build_options",
     "build_params",
     "close_tracker",

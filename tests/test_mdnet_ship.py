@@ -1,0 +1,71 @@
+"""Shipping trained weights only when they beat the untrained head on validation."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from stt_mdnet.ship import judge_run, ship
+
+
+def _run(tmp_path: Path, gain: float) -> Path:
+    run = tmp_path / "run" / "ours.pt"
+    run.parent.mkdir()
+    rows = ["elapsed_s,iteration,weights,sequence,seed,auc"]
+    for seq in ("a", "b", "c"):
+        for seed in (0, 1):
+            base = 0.4 + 0.05 * seed + (0.1 if seq == "b" else 0.0)
+            rows.append(f"0.0,0,control,{seq},{seed},{base}")
+            rows.append(f"120.0,500,trained,{seq},{seed},{base + gain / 2}")
+            rows.append(f"240.0,1000,trained,{seq},{seed},{base + gain + 0.01 * seed}")
+    run.with_suffix(".eval_runs.csv").write_text("\n".join(rows) + "\n")
+    params = {k: 0 for k in ("loss", "focal_gamma", "inst_alpha", "pre_lr", "pre_seqbatch",
+                             "pre_batch_frames", "pre_batch_pos", "pre_batch_neg",
+                             "pre_bank_slots", "pre_max_minutes", "pre_eval_seeds", "w_decay",
+                             "momentum", "grad_clip")}
+    run.with_suffix(".json").write_text(json.dumps({
+        "backbone": "mobilenetv2-14-s8", "params": params, "seed": 0, "torch": "x",
+        "command": "stt-bench train", "train_sequences": ["t1"],
+        "validation_sequences": ["a", "b", "c"]}))
+    for k in (500, 1000):
+        run.with_name(f"ours.k{k}.pt").write_bytes(f"weights {k}".encode())
+    return run
+
+
+def _card(tmp_path: Path) -> Path:
+    wdir = tmp_path / "weights"
+    wdir.mkdir()
+    (wdir / "ours.json").write_text(json.dumps({
+        "files": {"mobilenetv2-14-s8": "random", "vggm": "random-conv-seed0.pt"},
+        "backbones": {"mobilenetv2-14-s8": {"backbone": {"network": "MobileNetV2"}}}}))
+    return wdir
+
+
+def test_the_best_checkpoint_ships_when_its_interval_is_above_zero(tmp_path: Path) -> None:
+    run, wdir = _run(tmp_path, 0.05), _card(tmp_path)
+    verdict = judge_run(run)
+    assert [c["iteration"] for c in verdict["checkpoints"]] == [500, 1000]
+    best = verdict["best"]
+    assert best["iteration"] == 1000 and best["runs"] == 6
+    assert best["diff"] == pytest.approx(0.055) and best["low"] > 0
+    (pool := tmp_path / "pool").mkdir()
+    (pool / "PROVENANCE.tsv").write_text("folder\tsource\n")
+    assert ship(run, "ours", pool, wdir)
+    card = json.loads((wdir / "ours.json").read_text())
+    name = card["files"]["mobilenetv2-14-s8"]
+    assert (wdir / name).read_bytes() == b"weights 1000"
+    entry = card["backbones"]["mobilenetv2-14-s8"]
+    assert entry["backbone"] == {"network": "MobileNetV2"}  # the backbone's own record kept
+    assert entry["data"]["validation_sequences"] == ["a", "b", "c"]
+    assert len(entry["data"]["pool_provenance_sha256"]) == 64
+    assert "+5.5 points" in entry["why"] and card["files"]["vggm"] == "random-conv-seed0.pt"
+
+
+def test_the_untrained_head_stays_when_training_did_not_win(tmp_path: Path) -> None:
+    run, wdir = _run(tmp_path, -0.02), _card(tmp_path)
+    assert not ship(run, "ours", None, wdir)
+    card = json.loads((wdir / "ours.json").read_text())
+    assert card["files"]["mobilenetv2-14-s8"] == "random"
+    assert "untrained head ships" in card["backbones"]["mobilenetv2-14-s8"]["why"]
+    assert not list(wdir.glob("*.pt"))
