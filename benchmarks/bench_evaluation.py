@@ -19,6 +19,18 @@ Writes synthetic result files (got10k layout: ``<tracker>/<seq>.txt`` comma %.3f
 
 Prints the times and the ratios got10k / stt-bench, and checks the got10k-preset AUCs agree
 (cold and warm give the same result, checked too).
+
+    python benchmarks/bench_evaluation.py --lasot [--trackers 50] [--frames 2464]
+
+is the LaSOT-scale run instead: the 280 test sequences in LaSOT's per-class layout
+(annotations only: ``groundtruth.txt``, ``full_occlusion.txt``, ``out_of_view.txt``; LaSOT's
+test videos average 2,464 frames, so 50 trackers are about 35 million result rows, ~1 GB of
+text), result files in got10k's layout, then in fresh processes: ``stt-bench report
+--dataset lasot`` with an empty cache (cold: every file read and scored), the same again (a
+second report: cache hits), and got10k's LaSOT report of the same files (its ExperimentOTB
+on its LaSOT class, plotting off). Only ``--distinct`` trackers' files (default 5) are
+generated; the others are copies of them (the reports read every file all the same), which
+keeps the generation short.
 """
 
 from __future__ import annotations
@@ -115,7 +127,16 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cli", action="store_true",
                     help="also time `stt-bench report` in a fresh process (imports included)")
+    ap.add_argument("--lasot", action="store_true",
+                    help="the LaSOT-scale run (280 test sequences, --trackers, --frames the "
+                         "mean length) instead")
+    ap.add_argument("--distinct", type=int, default=5,
+                    help="--lasot: trackers whose files are generated; the rest are copies")
+    ap.add_argument("--keep", metavar="DIR", help="--lasot: generate into DIR and keep it")
     args = ap.parse_args()
+    if args.lasot:
+        lasot_scale(args)
+        return
     ds, boxes = make_data(args.sequences, args.trackers, args.frames)
     n_frames = sum(len(s) for s in ds) * args.trackers
     print(f"{args.sequences} sequences x {args.trackers} trackers, {n_frames} frames in all "
@@ -219,6 +240,104 @@ exp.dataset, exp.nbins_iou, exp.nbins_ce = Seqs(), 21, 51
 exp.result_dir, exp.report_dir = res, tempfile.mkdtemp()
 exp.plot_curves = lambda names: None
 exp.report(sorted(os.listdir(res)))
+"""
+
+def write_lasot(data: Path, results: Path, n_trk: int, mean_frames: int, distinct: int,
+                seed: int = 0) -> int:
+    """LaSOT's 280 test sequences (annotations) under ``data`` and ``n_trk`` trackers'
+    got10k-layout results under ``results``; returns the result rows written."""
+    import shutil
+
+    from stt_bench.datasets.benchmark_tables import lasot_test_names
+
+    rng = np.random.default_rng(seed)
+    rows = 0
+    first = [results / f"Tracker{t:02d}" for t in range(min(distinct, n_trk))]
+    for folder in first:
+        folder.mkdir(parents=True)
+    for name in lasot_test_names():
+        n = int(rng.integers(int(mean_frames * 0.4), int(mean_frames * 1.6)))
+        seq = data / name.rsplit("-", 1)[0] / name
+        seq.mkdir(parents=True)
+        xy = np.cumsum(rng.normal(0, 3, (n, 2)), axis=0) + 300
+        wh = np.clip(np.cumsum(rng.normal(0, 0.5, (n, 2)), axis=0) + 60, 8, None)
+        gt = np.round(np.hstack([xy, wh]))
+        np.savetxt(seq / "groundtruth.txt", gt, fmt="%d", delimiter=",")
+        occ = (rng.random(n) < 0.05).astype(int)
+        (seq / "full_occlusion.txt").write_text(",".join(map(str, occ)))
+        (seq / "out_of_view.txt").write_text(",".join(["0"] * n))
+        (seq / "nlp.txt").write_text("a target\n")
+        for t, folder in enumerate(first):
+            pred = np.round(gt + rng.normal(0, 4 + 2 * t, gt.shape), 3)
+            np.savetxt(folder / f"{name}.txt", pred, fmt="%.3f", delimiter=",")
+        rows += n * n_trk
+    for t in range(len(first), n_trk):  # copies: every file is still read by every report
+        shutil.copytree(first[t % len(first)], results / f"Tracker{t:02d}")
+    return rows
+
+
+def lasot_scale(args: argparse.Namespace) -> None:
+    """The LaSOT-scale report timings (see the module docstring)."""
+    import json
+
+    base = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="lasot-bench-"))
+    data, results = base / "LaSOT", base / "results" / "LaSOT"
+    t0 = time.perf_counter()
+    rows = write_lasot(data, results, args.trackers, args.frames, args.distinct)
+    print(f"LaSOT layout: 280 test sequences x {args.trackers} trackers = {rows} result rows "
+          f"(generated in {time.perf_counter() - t0:.0f} s; cpu count {os.cpu_count()}, "
+          f"load {os.getloadavg()[0]:.1f})")
+    env = {**os.environ, "STT_BENCH_CACHE": str(base / "cache")}
+    time.sleep(2.1)  # files younger than 2 s are never cached (racy timestamps)
+    cmd = [sys.executable, "-m", "stt_bench", "report", "--dataset", "lasot", "--root",
+           str(data), "--results", str(base / "results"), "--preset", "got10k", "--format",
+           "json", "--no-plots"]
+    timings = []
+    for label in ("cold (empty cache: every file read and scored)",
+                  "second report, fresh process (cache hits)"):
+        t0 = time.perf_counter()
+        done = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env)
+        timings.append(time.perf_counter() - t0)
+        print(f"stt-bench report --dataset lasot, {label}: {timings[-1]:8.2f} s")
+    ours = {t: v["success_auc"] for t, v in json.loads(done.stdout)["trackers"].items()}
+    t0 = time.perf_counter()
+    done = subprocess.run([sys.executable, "-c", GOT10K_LASOT_PROCESS, str(data),
+                           str(results)], check=True, capture_output=True, text=True)
+    t_g = time.perf_counter() - t0
+    theirs = json.loads(done.stdout.strip().splitlines()[-1])
+    print(f"got10k LaSOT report (ExperimentOTB on its LaSOT class), fresh process: "
+          f"{t_g:8.2f} s")
+    diff = max(abs(ours[t] - theirs[t]) for t in theirs)
+    print(f"ratio got10k / stt-bench: {t_g / timings[0]:.1f}x cold, {t_g / timings[1]:.1f}x "
+          f"second report; max |AUC(got10k preset) - AUC(got10k)| = {diff:.2e}")
+    if not args.keep:
+        import shutil
+
+        shutil.rmtree(base)
+
+
+#: got10k's LaSOT report in a fresh process: its LaSOT class (0.1.3's constructor fails before
+#: reading its split list, so its attributes are set as it would set them), its ExperimentOTB
+#: report over every tracker, plotting off; prints each tracker's success score as JSON
+GOT10K_LASOT_PROCESS = """
+import json, os, sys, tempfile
+import got10k
+from got10k.datasets import LaSOT
+from got10k.experiments.otb import ExperimentOTB
+data, res = sys.argv[1], sys.argv[2]
+split = json.load(open(os.path.join(os.path.dirname(got10k.__file__), 'datasets', 'lasot.json')))
+lasot = LaSOT.__new__(LaSOT)
+lasot.root_dir, lasot.subset, lasot.return_meta = data, 'test', False
+lasot.seq_names = split['test']
+lasot.seq_dirs = [os.path.join(data, n[:n.rfind('-')], n, 'img') for n in lasot.seq_names]
+lasot.anno_files = [os.path.join(os.path.dirname(d), 'groundtruth.txt') for d in lasot.seq_dirs]
+exp = ExperimentOTB.__new__(ExperimentOTB)
+exp.dataset, exp.nbins_iou, exp.nbins_ce = lasot, 21, 51
+exp.result_dir, exp.report_dir = res, tempfile.mkdtemp()
+exp.plot_curves = lambda names: None
+names = sorted(os.listdir(res))
+perf = exp.report(names)
+print(json.dumps({t: perf[t]['overall']['success_score'] for t in names}))
 """
 
 if __name__ == "__main__":

@@ -598,3 +598,15 @@ def test_report_uses_the_benchmarks_preset_and_got10k_columns(
     ao = evaluate_ao(load_got10k(tmp_path / "g"), boxes)
     columns = doc["trackers"]["t"]
     assert abs(columns["AO"] - 100 * ao.ao) < 1e-9 and abs(columns["SR0.5"] - 100 * ao.sr50) < 1e-9
+
+
+@pytest.mark.parametrize(("flags", "words"), [("0,x,0", "expected one number per frame"),
+                                              ("0,0", "2 flags for 3 ground-truth rows")])
+def test_lasot_bad_flag_file_is_one_line(tmp_path: Path, flags: str, words: str) -> None:
+    folder = tmp_path / "airplane" / "airplane-1"
+    folder.mkdir(parents=True)
+    _save(folder / "groundtruth.txt", _gt(np.random.default_rng(0), 3), "%.2f")
+    (folder / "full_occlusion.txt").write_text(flags)
+    with pytest.raises(DatasetError, match=words) as err:
+        load_lasot(tmp_path, subset="all")  # no img/: annotations only, as LaSOT's toolkit
+    assert "full_occlusion.txt" in str(err.value) and "\n" not in str(err.value)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ast
 import re
+import warnings
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -73,10 +74,14 @@ def _boxes(path: Path) -> np.ndarray:
 
 def _flags(path: Path, n: int) -> np.ndarray:
     """A 0/1 (or 0..8 cover) flag file, one value per frame, on lines or comma separated."""
-    tokens = [t for t in re.split(r"[,\s]+", read_text(path)) if t]
+    text = read_text(path).replace(",", " ")
     try:
-        values = np.array([float(t) for t in tokens], dtype=np.float64)
-    except ValueError:
+        with warnings.catch_warnings():  # numpy warns, and stops early, at a bad token
+            warnings.simplefilter("error")
+            values = np.fromstring(text, sep=" ") if text.strip() else np.zeros(0)
+        if "(" in text or not np.isfinite(values).all():  # C's nan(...), inf
+            raise ValueError(path)
+    except (DeprecationWarning, ValueError):
         raise DatasetError(f"{path}: expected one number per frame (0 or 1), commas or "
                            "lines between them") from None
     if values.size != n:
@@ -221,8 +226,9 @@ def _lasot_folders(root: Path) -> dict[str, Path]:
 def _lasot_sequence(name: str, folder: Path) -> Sequence:
     gt = folder / "groundtruth.txt"
     boxes = _boxes(gt)
-    frames = _frames_for(folder / "img" if (folder / "img").is_dir() else folder, len(boxes),
-                         gt, exact=True)
+    # no img/ at all: annotations only (LaSOT's toolkit layout), scored but not run
+    frames = _frames_for(folder / "img", len(boxes), gt, exact=True) \
+        if (folder / "img").is_dir() else []
     absent = np.zeros(len(boxes), dtype=bool)
     flags: dict[str, np.ndarray] = {}
     for flag, code in (("full_occlusion", "FOC"), ("out_of_view", "OV")):
