@@ -15,7 +15,8 @@ import warnings
 from typing import Any
 
 __all__ = [
-    "DaskExecutorError", "DaskNotInstalled", "DatasetError", "ParameterError", "RegistryError",
+    "DaskExecutorError", "DaskNotInstalled", "DatasetError", "DownloadError", "ParameterError",
+    "RegistryError",
     "ResultFileError", "ResultsLocked", "RunError", "SchedulerLost", "SourceError",
     "SttBenchError", "TrackerUnavailable", "TraxMissing", "UsageError", "WorkerDataError",
     "WorkerPluginError", "install_warning_format", "one_line",
@@ -44,6 +45,11 @@ class RegistryError(SttBenchError, LookupError):
 
 class DatasetError(SttBenchError, ValueError):
     """Bad dataset input: the message names the file (and line) and what was expected."""
+
+
+class DownloadError(DatasetError):
+    """A dataset download or unpack that failed (network, checksum, damaged archive, full
+    disk); nothing half-unpacked is left behind, and the message says what to do."""
 
 
 class ResultFileError(SttBenchError, ValueError):

@@ -10,7 +10,15 @@ from collections.abc import Iterator
 from typing import Any
 
 from stt_bench import __version__
-from stt_bench.cli.commands import cmd_list, cmd_pack, cmd_report, cmd_run, cmd_serve, cmd_train
+from stt_bench.cli.commands import (
+    cmd_download,
+    cmd_list,
+    cmd_pack,
+    cmd_report,
+    cmd_run,
+    cmd_serve,
+    cmd_train,
+)
 from stt_bench.errors import SttBenchError, install_warning_format, one_line
 from stt_bench.execution.settings import DEFAULT_DATASET
 
@@ -244,6 +252,22 @@ def _add_pack(sub: Any, shared: dict[str, argparse.ArgumentParser]) -> None:
     pack.set_defaults(func=cmd_pack, experiment="ope", fps=None)
 
 
+def _add_download(ds_sub: Any) -> None:
+    dl = ds_sub.add_parser(
+        "download", help="fetch a public benchmark, unpack it, record its root",
+        description="Fetch NAME's archives (resuming an interrupted download), check them, "
+                    "unpack them into the layout its loader reads and set its root in "
+                    "datasets.toml. For benchmarks behind a registration it says where to "
+                    "get them.")
+    dl.add_argument("name", help="dataset name, e.g. tc128 or lasot")
+    dl.add_argument("--to", help="the dataset folder to create (default: $STT_BENCH_DATA/NAME "
+                                 "if set, else ./NAME)")
+    dl.add_argument("--keep-archives", action="store_true",
+                    help="keep the downloaded archives after unpacking")
+    dl.add_argument("--quiet", action="store_true", help="no progress bar")
+    dl.set_defaults(func=cmd_download)
+
+
 def _add_list_train_serve(sub: Any, shared: dict[str, argparse.ArgumentParser]) -> None:
     fmt = argparse.RawDescriptionHelpFormatter
     lst = sub.add_parser("list", parents=[shared["common"]],
@@ -307,6 +331,7 @@ def build_parser(commands: list[Any] | None = None,
     ds = sub.add_parser("dataset", parents=[shared["common"]], help="dataset tools")
     ds_sub = ds.add_subparsers(dest="dataset_command", metavar="ACTION", required=True)
     track.add_dataset_import_parser(ds_sub)
+    _add_download(ds_sub)
     _add_plugin_commands(ds_sub, commands or [])
     return parser
 

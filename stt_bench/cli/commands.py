@@ -104,6 +104,21 @@ def cmd_pack(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_download(args: argparse.Namespace) -> int:
+    """Fetch, check, unpack a public benchmark and record its root."""
+    import os
+
+    from stt_bench.datasets.config import DATA_ENV, config_path
+    from stt_bench.datasets.download import download_dataset
+
+    base = os.environ.get(DATA_ENV)
+    to = Path(args.to) if args.to else (Path(base) / args.name if base else Path(args.name))
+    done = download_dataset(args.name, to, progress=not args.quiet and sys.stderr.isatty(),
+                            keep_archives=args.keep_archives)
+    print(f"{args.name} is in {done}; its root is recorded in {config_path()}")
+    return 0
+
+
 def cmd_list(args: argparse.Namespace) -> int:
     registry = _registry(args)
     if args.what == "trackers":

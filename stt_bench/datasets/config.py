@@ -43,6 +43,7 @@ __all__ = [
     "load_config",
     "require_root",
     "resolve_root",
+    "set_root",
 ]
 
 CONFIG_ENV = "STT_BENCH_CONFIG"
@@ -219,3 +220,41 @@ def require_root(name: str, explicit: str | Path | None = None,
             f"[{name}] root = \"DIR\" to {config_path()}, or set {DATA_ENV} to a folder "
             f"holding a {name}/ subfolder")
     return choice.path
+
+
+def _toml_string(text: str) -> str:
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def set_root(name: str, root: Path, path: Path | None = None) -> Path:
+    """Make ``root`` the root of dataset ``name`` in the config file (created if need be):
+    the ``root =`` line of its ``[name]`` table is replaced, or added to it, or a new table
+    is appended; every other line is kept as it was. Returns the file written."""
+    import re
+    import tempfile
+
+    path = Path(path).expanduser() if path is not None else config_path()
+    text = path.read_text(encoding="utf-8") if path.is_file() else ""
+    load_config(path) if text else None  # a broken file is its own error, not overwritten
+    line = f"root = {_toml_string(str(Path(root).expanduser().resolve()))}"
+    lines = text.splitlines()
+    header = re.compile(rf"^\s*\[\s*(?:{re.escape(name)}|\"{re.escape(name)}\")\s*\]\s*(#.*)?$")
+    start = next((i for i, t in enumerate(lines) if header.match(t)), None)
+    if start is None:
+        lines += ([""] if lines and lines[-1].strip() else []) + [f"[{name}]", line]
+    else:
+        end = next((i for i in range(start + 1, len(lines))
+                    if lines[i].lstrip().startswith("[")), len(lines))
+        at = next((i for i in range(start + 1, end)
+                   if re.match(r"^\s*root\s*=", lines[i])), None)
+        if at is None:
+            lines.insert(start + 1, line)
+        else:
+            lines[at] = line
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:  # all or nothing
+        fh.write("\n".join(lines) + "\n")
+    os.replace(tmp, path)
+    load_config(path)  # what was written reads back
+    return path
