@@ -105,9 +105,12 @@ def is_polygon(region: Region) -> bool:
     return isinstance(region, np.ndarray) and region.size >= 6
 
 
-def region_box(region: Region) -> np.ndarray:
+def region_box(region: Region, stored: bool = False) -> np.ndarray:
     """The axis-aligned ``[x, y, w, h]`` (float64) of a region: a polygon's corner extent, a
-    mask's set pixels (w, h count pixels); NaN for an empty region or mask."""
+    mask's set pixels (w, h count pixels); NaN for an empty region or mask. ``stored``: of
+    the coordinates as the toolkit stores them (float32), the box a tracker it runs gets."""
+    if stored and isinstance(region, np.ndarray):
+        region = region.astype(np.float32).astype(np.float64)
     if region is None:
         return np.full(4, np.nan)
     if isinstance(region, Mask):

@@ -173,3 +173,28 @@ def test_vot_evaluate_multi_object_one_tracker_per_object(tmp_path: Path) -> Non
             alone = np.array([as_box(tracker.update(f))[0] for f in frames[1:]])
             assert traj.codes[0] == vf.TrajectoryCodes.INITIALIZATION
             np.testing.assert_allclose(traj.boxes[1:], alone, rtol=0, atol=2e-4)
+
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "vot-sample"
+
+
+@pytest.mark.skipif(not (SHARED / "bag").is_dir(), reason=f"no real VOT sequence at {SHARED}")
+def test_real_polygon_sequence_scores_equal_the_toolkit(tmp_path: Path) -> None:
+    """bag (VOT2015, polygons): vot evaluate of our served trackers and our own runs, all
+    scored by vot analysis and by us (benchmarks/vot_real_crosscheck.py)."""
+    from tests.conftest import REPO
+
+    out = tmp_path / "real.json"
+    proc = subprocess.run([sys.executable, str(REPO / "benchmarks" / "vot_real_crosscheck.py"),
+                           "--root", str(SHARED), "--trackers", "dsst,mosse", "--vot",
+                           str(VOT_CLI), "--json-out", str(out)], capture_output=True,
+                          text=True, timeout=500, cwd=REPO)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    result = json.loads(out.read_text())
+    assert max(result["largest"]["after"].values()) <= 1e-6  # float32 EAO: ~1e-7
+    assert result["largest"]["before"]["accuracy"] > 0.01  # what the box reading cost
+    for tracker, runs in result["runs"].items():
+        same = runs["after"]["bag"]
+        assert same["frames_with_other_code"] == 0, tracker
+        assert same["largest_box_difference"] <= 2e-4, tracker  # a TraX rectangle's digits
+    assert result["runs"]["mosse"]["after"]["bag"]["failures"][0] >= 1  # resets exercised

@@ -47,7 +47,8 @@ class VotSupervised(Experiment):
     failure is recorded on exactly the frame the toolkit's run records it; see
     :mod:`stt_bench.regions` and :mod:`stt_bench.evaluation.vot`, which also scores the runs
     (accuracy, robustness, EAO). The tracker is (re)initialised with the axis-aligned box of
-    the region, as ``stt-bench serve`` gives it a polygon the toolkit sends.
+    the region's float32 coordinates: what the toolkit holds and sends over TraX, and
+    ``stt-bench serve`` gives the tracker the box of the polygon it gets.
     ``repetitions`` runs per sequence, each with its own seed (VOT runs 15 for stochastic
     trackers). The tracker's ``init`` is called again on each re-initialisation.
     """
@@ -82,7 +83,7 @@ class VotSupervised(Experiment):
 
     def execute(self, tracker: Tracker, sequence: Sequence, plan: RunPlan,
                 on_frame: Callable[[], None] | None = None) -> RunRecord:
-        from stt_bench.regions import as_regions, region_overlap
+        from stt_bench.regions import as_regions, region_box, region_overlap
         from stt_bench.results.vot_files import (
             TrajectoryCodes,
             format_vot_times,
@@ -99,7 +100,10 @@ class VotSupervised(Experiment):
             for k, image in enumerate(frames):
                 if not tracking and k >= next_init:
                     if valid_box(gt[k]):  # (re)initialise on the first frame that can
-                        times[k] = timed_init(tracker, image, gt[k], k)
+                        # The box of the region as the toolkit holds it (float32), which
+                        # is what a tracker it runs over TraX is given.
+                        box = region_box(regions[k], stored=True)
+                        times[k] = timed_init(tracker, image, box, k)
                         entries.append(int(TrajectoryCodes.INITIALIZATION))
                         tracking = True
                     else:
