@@ -232,3 +232,13 @@ def test_help_loads_no_plugin_and_the_core_imports_none() -> None:
             offenders += [f"{path.relative_to(REPO)}: {n}" for n in names
                           if n.split(".")[0] in plugins]
     assert offenders == []
+
+
+def test_list_trackers_verbose_says_which_weights_the_mdnet_variants_run() -> None:
+    proc = run_cli("list", "trackers", "-v")
+    assert proc.returncode == 0, proc.stderr
+    block = proc.stdout.split("\nours ", 1)[1].split("\nours-noinst", 1)[0]
+    weights = [line.strip() for line in block.splitlines() if line.strip().startswith("weights:")]
+    assert len(weights) == 1 and "weights/ours" in weights[0]
+    plain = run_cli("list", "trackers").stdout
+    assert "weights:" not in plain  # the one-line listing stays one line per tracker

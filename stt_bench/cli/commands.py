@@ -129,6 +129,8 @@ def cmd_list(args: argparse.Namespace) -> int:
             note = f" [unavailable: {reason}]" if reason else ""
             print(f"{name:<14} {spec.source:<12} {spec.description}{note}")
             if args.verbose:
+                for line in spec.details() if spec.details is not None else []:
+                    print(f"{'':<16}{line}")
                 for pname, ptype, default in describe_params(spec.params):
                     print(f"{'':<16}{spec.name}.{pname} ({ptype}) = {default!r}")
         if not registry.trackers():

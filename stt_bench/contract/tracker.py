@@ -98,6 +98,9 @@ class TrackerSpec:
     #: (e.g. "needs nano.backbone=PATH (NanoTrack's backbone ONNX)"), or "" when it can.
     #: An unavailable tracker is listed as such and skipped by ``run``, never started.
     check: Callable[[Any], str] | None = None
+    #: Optional ``details() -> list[str]``: more lines for ``stt-bench list trackers -v``,
+    #: e.g. which weights the tracker runs by default and where they came from.
+    details: Callable[[], list[str]] | None = None
     source: str = field(default="", compare=False)
 
     def unavailable(self, params: Any) -> str:
