@@ -128,6 +128,7 @@ def crosscheck(root: Path, sequences: list[str], trackers: list[str], vot: Path,
     from stt_bench.api import run
     from stt_bench.datasets.base import Dataset
     from stt_bench.datasets.vot import load_vot
+    from stt_bench.evaluation.vot_scoring import evaluate_vot
     from stt_bench.experiments.vot import VotSupervised
     from stt_bench.results import vot_files as vf
     from stt_bench.results.store import ResultStore
@@ -174,6 +175,19 @@ def crosscheck(root: Path, sequences: list[str], trackers: list[str], vot: Path,
         out["runs"][t] = {kind: {s.name: _compare_runs(trajs[f"vot_{t}"][s.name],
                                                        trajs[f"{kind}_{t}"][s.name])
                                  for s in dataset} for kind in ("after", "before")}
+    # What stt-bench's VOT report shows (evaluate_vot over the stored runs), against the
+    # toolkit's analysis of the same files.
+    scored = evaluate_vot(dataset, work / "after", VotSupervised(eao_low=EAO_LOW,
+                                                                 eao_high=EAO_HIGH))
+    out["report"] = {}
+    for t in trackers:
+        mine = scored.trackers[t]
+        ours = {"accuracy": [r.accuracy for r in mine.per_sequence],
+                "failures": [r.failures for r in mine.per_sequence],
+                "average_accuracy": mine.overall.accuracy,
+                "average_failures": mine.overall.failures,
+                "eao_curve": mine.eao_curve.tolist(), "eao": mine.eao}
+        out["report"][t] = _largest(ours, _theirs(grids, order.index(f"after_{t}")))
     out["largest"] = {when: {m: max(out["analysis"][lb][when][m] for lb in labels)
                              for m in out["analysis"][labels[0]][when]}
                       for when in ("after", "before")}
@@ -198,7 +212,9 @@ def main(argv: list[str] | None = None) -> int:
     print(text)
     if args.json_out:
         args.json_out.write_text(text)
-    return 0 if max(result["largest"]["after"].values()) <= 1e-6 else 1
+    worst = max([*result["largest"]["after"].values(),
+                 *(v for r in result["report"].values() for v in r.values())])
+    return 0 if worst <= 1e-6 else 1
 
 
 if __name__ == "__main__":

@@ -192,6 +192,8 @@ def test_real_polygon_sequence_scores_equal_the_toolkit(tmp_path: Path) -> None:
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
     result = json.loads(out.read_text())
     assert max(result["largest"]["after"].values()) <= 1e-6  # float32 EAO: ~1e-7
+    # The VOT report's numbers (evaluate_vot) too.
+    assert max(v for r in result["report"].values() for v in r.values()) <= 1e-6
     assert result["largest"]["before"]["accuracy"] > 0.01  # what the box reading cost
     for tracker, runs in result["runs"].items():
         same = runs["after"]["bag"]
