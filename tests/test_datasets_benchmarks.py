@@ -610,3 +610,17 @@ def test_lasot_bad_flag_file_is_one_line(tmp_path: Path, flags: str, words: str)
     with pytest.raises(DatasetError, match=words) as err:
         load_lasot(tmp_path, subset="all")  # no img/: annotations only, as LaSOT's toolkit
     assert "full_occlusion.txt" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_empty_token_scan_equals_the_regex_it_replaces() -> None:
+    """The ground-truth parser's check for empty tokens is string scans, not the regex (a
+    third of loading LaSOT): every text over its alphabet up to 6 characters gets one
+    verdict from both."""
+    import itertools
+
+    from stt_bench.datasets.numbers import _NOT_PLAIN, may_hold_empty_token
+
+    for n in range(7):
+        for chars in itertools.product("1, \t\nx", repeat=n):
+            text = "".join(chars)
+            assert bool(_NOT_PLAIN.search(text)) == may_hold_empty_token(text), repr(text)

@@ -52,6 +52,9 @@ DTB70_ATTRIBUTES: dict[str, str] = {
 
 
 
+_DIGITS = frozenset("0123456789")
+
+
 def _range_count(count: int) -> bool:
     return count == 2
 
@@ -75,6 +78,13 @@ def _boxes(path: Path) -> np.ndarray:
 def _flags(path: Path, n: int) -> np.ndarray:
     """A 0/1 (or 0..8 cover) flag file, one value per frame, on lines or comma separated."""
     text = read_text(path).replace(",", " ")
+    tokens = text.split()
+    if set(tokens) <= _DIGITS:  # single digits (0/1 flags, 0-8 cover): no float parsing
+        values = np.frombuffer("".join(tokens).encode(), dtype=np.uint8) - 48.0
+        if values.size != n:
+            raise DatasetError(f"{path}: {values.size} flags for {n} ground-truth rows; "
+                               "expected one per frame")
+        return values
     try:
         with warnings.catch_warnings():  # numpy warns, and stops early, at a bad token
             warnings.simplefilter("error")

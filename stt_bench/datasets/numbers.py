@@ -18,6 +18,7 @@ lower of the two folders, so that the results' modules import it and no arrow po
 
 from __future__ import annotations
 
+import io
 import math
 import re
 import warnings
@@ -28,7 +29,8 @@ from typing import Literal
 
 import numpy as np
 
-__all__ = ["TableFormat", "content_lines", "exact_table", "fast_table", "parse_table"]
+__all__ = ["TableFormat", "content_lines", "exact_table", "fast_table", "may_hold_empty_token",
+           "parse_table"]
 
 
 # One comma (with any blanks around it) or a run of blanks: the separators of every format.
@@ -37,6 +39,15 @@ _SPLIT = re.compile(r"\s*,\s*|\s+")
 # error: a line that is blank or starts with a comma, two commas in a row, a comma at the end.
 _NOT_PLAIN = re.compile(r"(?:^|\n)[ \t]*(?:,|\n|$)|,[ \t]*(?:,|\n|$)")
 _NOTHING = "(nothing between two separators)"
+
+
+def may_hold_empty_token(text: str) -> bool:
+    """Whether :data:`_NOT_PLAIN` matches ``text``, by plain string scans (the regex tried at
+    every character was a third of loading LaSOT's 700,000 ground-truth rows): with the
+    blanks it allows removed, each of its cases is one substring or an end."""
+    t = text.replace(" ", "").replace("\t", "")
+    return (t in ("", "\n") or t.startswith((",", "\n")) or t.endswith((",", "\n"))
+            or ",," in t or ",\n" in t or "\n," in t or "\n\n" in t)
 
 
 @dataclass(frozen=True)
@@ -93,14 +104,16 @@ def fast_table(lines: list[str], fmt: TableFormat) -> np.ndarray | None:
     ``fmt.columns`` allows); else None, and the exact reader then says what is wrong."""
     if not lines:
         return None
-    if not fmt.empty_tokens and _NOT_PLAIN.search("\n".join(lines)):
+    if not fmt.empty_tokens and may_hold_empty_token("\n".join(lines)):
         return None
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("error")
-            # a comma is one more blank: the exact reader's separators, read by the C reader
-            values = np.loadtxt([line.replace(",", " ") for line in lines], comments=None,
-                                ndmin=2, dtype=np.float64)
+            # a comma is one more blank: the exact reader's separators, read by the C reader;
+            # the lines go in as one text (none holds a line break: they were split on every
+            # kind), which saves a Python replace per line
+            text = "\n".join(lines).replace(",", " ")
+            values = np.loadtxt(io.StringIO(text), comments=None, ndmin=2, dtype=np.float64)
     except (ValueError, Warning):
         return None
     # loadtxt skips blank lines, the exact reader refuses them: same row count or the slow path
