@@ -396,6 +396,7 @@ def test_uav123_equals_got10k_with_subsequence_ranges(tmp_path: Path) -> None:
     assert ds["person8_2"].start_frame == 1075
     assert ds["person8_2"].frames[0].name == "001075.jpg"
     assert ds["bird1_1"].attributes == ("SV", "FOC")
+    assert ds.subsets == {} and ds["bird1_1"].subset is None
     boxes = {n: _pred(rng, g) for n, g in gts.items()}
     exp = _otb_experiment(ExperimentUAV123, UAV123(str(root), "UAV123"), tmp_path / "res",
                           tmp_path / "rep")

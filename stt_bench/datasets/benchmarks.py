@@ -397,9 +397,13 @@ def load_uav123(root: Path | None, *, name: str = "uav123", version: str = "UAV1
         seqs.append(seq)
     if not seqs:
         raise DatasetError(f"{anno}: no annotation file; expected {anno / 'bike1.txt'} ...")
-    return _finish(root, name, seqs, threshold=precision_threshold, attributes=attributes,
-                   attribute_names=UAV123_ATTRIBUTES, description=description or version,
-                   preset="got10k-uav")
+    ds = _finish(root, name, seqs, threshold=precision_threshold, attributes=attributes,
+                 attribute_names=UAV123_ATTRIBUTES, description=description or version,
+                 preset="got10k-uav")
+    for seq in ds:  # anno/UAV123/ is where the files are, not a subset of the benchmark
+        seq.subset = None
+    ds.subsets = {}
+    return ds
 
 
 # --- NfS --------------------------------------------------------------------------------
