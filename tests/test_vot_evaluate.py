@@ -23,7 +23,7 @@ from stt_bench.evaluation import vot as va
 from stt_bench.experiments.vot import VotSupervised, vot_ground_truth
 from stt_bench.results import vot_files as vf
 from tests.targets import textured_patch
-from tests.vot_side import VOT_CLI, needs_vot
+from tests.vot_side import VOT_CLI, needs_vot, needs_vot_adapter
 
 pytest.importorskip("trax")
 pytestmark = [needs_vot, pytest.mark.slow]
@@ -94,6 +94,7 @@ def _vot(*args: str, cwd: Path) -> str:
     return output
 
 
+@needs_vot_adapter
 def test_vot_evaluate_supervised_equals_our_run(tmp_path: Path) -> None:
     from stt_bench.api import run
     from stt_bench.datasets.vot import load_vot
@@ -178,6 +179,7 @@ def test_vot_evaluate_multi_object_one_tracker_per_object(tmp_path: Path) -> Non
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "vot-sample"
 
 
+@needs_vot_adapter
 @pytest.mark.skipif(not (SHARED / "bag").is_dir(), reason=f"no real VOT sequence at {SHARED}")
 def test_real_polygon_sequence_scores_equal_the_toolkit(tmp_path: Path) -> None:
     """bag (VOT2015, polygons): vot evaluate of our served trackers and our own runs, all
