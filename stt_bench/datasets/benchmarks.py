@@ -114,11 +114,12 @@ def _frames_for(folder: Path, n: int, gt: Path, *, exact: bool = False) -> list[
 
 
 def _sequence(name: str, folder: Path, gt_file: Path, boxes: np.ndarray, frames: list[Path],
-              layout: str, **extra: object) -> Sequence:
-    size = extra.pop("image_size", None)
-    seq = Sequence(name=name, frames=frames, ground_truth=boxes,
-                   image_size=size if size is not None else (  # type: ignore[arg-type]
-                       image_size(frames[0]) if frames else None),
+              layout: str, *, size: tuple[int, int] | None = None, **extra: object) -> Sequence:
+    """A Sequence of ``layout``; ``size`` where the layout says it (else the first frame's
+    header), ``extra`` other Sequence fields (absent, attributes, frame_attributes)."""
+    if size is None and frames:
+        size = image_size(frames[0])
+    seq = Sequence(name=name, frames=frames, ground_truth=boxes, image_size=size,
                    meta={"layout": layout, "folder": str(folder), "gt_file": str(gt_file)})
     for key, value in extra.items():
         setattr(seq, key, value)
@@ -187,8 +188,7 @@ def _got10k_sequence(folder: Path, test: bool) -> Sequence:
             absent = _flags(folder / "cover.label", len(boxes)) == 0
         elif (folder / "absence.label").is_file():
             absent = _flags(folder / "absence.label", len(boxes)) == 1
-    seq = _sequence(folder.name, folder, gt, boxes, frames, "got10k", image_size=size,
-                    absent=absent)
+    seq = _sequence(folder.name, folder, gt, boxes, frames, "got10k", size=size, absent=absent)
     seq.meta["info"] = meta
     return seq
 
