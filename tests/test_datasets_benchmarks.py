@@ -47,6 +47,8 @@ def _no_user_config(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.delenv("STT_BENCH_CONFIG", raising=False)
     monkeypatch.delenv("STT_BENCH_DATA", raising=False)
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "xdg"))
+    monkeypatch.setenv("STT_BENCH_CACHE", str(tmp_path / "cache"))  # a test's own caches
+    monkeypatch.delenv("STT_BENCH_EVAL_CACHE", raising=False)
 
 
 def _jpeg() -> bytes:
@@ -625,3 +627,40 @@ def test_empty_token_scan_equals_the_regex_it_replaces() -> None:
         for chars in itertools.product("1, \t\nx", repeat=n):
             text = "".join(chars)
             assert bool(_NOT_PLAIN.search(text)) == may_hold_empty_token(text), repr(text)
+
+
+def test_lasot_tables_come_back_from_the_cache_until_a_file_changes(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import stt_bench.datasets.benchmarks as benchmarks
+
+    rng = np.random.default_rng(15)
+    gts = _lasot_tree(tmp_path / "L", rng, flat=False)
+    old = 1_000_000_000  # files older than the racy window, as a downloaded dataset's are
+    for path in (tmp_path / "L").rglob("*.txt"):
+        os.utime(path, (old, old))
+    first = load_lasot(tmp_path / "L")
+    assert len(list((tmp_path / "cache" / "tables").glob("*.npz"))) == 1
+
+    def no_parse(path: Path) -> np.ndarray:
+        raise AssertionError(f"{path} parsed again")
+
+    monkeypatch.setattr(benchmarks, "_boxes", no_parse)
+    again = load_lasot(tmp_path / "L")  # every array from the cache
+    for a, b in zip(first, again, strict=True):
+        np.testing.assert_array_equal(a.ground_truth, b.ground_truth)
+        np.testing.assert_array_equal(a.absent, b.absent)
+        assert a.frame_attributes.keys() == b.frame_attributes.keys()
+    monkeypatch.undo()
+    monkeypatch.setenv("STT_BENCH_CACHE", str(tmp_path / "cache"))
+    # an edited file (same size, same mtime kept) is another inode or size: parsed again
+    name = "airplane-1"
+    gt_file = tmp_path / "L" / "airplane" / name / "groundtruth.txt"
+    edited = gts[name].copy()
+    edited[0, 0] += 1000
+    _save(gt_file, edited, "%.2f")
+    os.utime(gt_file, (old + 5, old + 5))
+    np.testing.assert_array_equal(load_lasot(tmp_path / "L")[name].ground_truth, edited)
+    monkeypatch.setenv("STT_BENCH_EVAL_CACHE", "off")  # the one switch turns it off too
+    monkeypatch.setattr(benchmarks, "_boxes", no_parse)
+    with pytest.raises(AssertionError, match="parsed again"):
+        load_lasot(tmp_path / "L")

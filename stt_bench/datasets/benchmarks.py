@@ -35,6 +35,7 @@ from stt_bench.datasets.fileio import (
     read_number_table,
     read_text,
 )
+from stt_bench.datasets.table_cache import TableCache
 
 __all__ = ["GOT10K_SERVER", "LAYOUT_LOADERS", "TRACKINGNET_SERVER", "load_dtb70",
            "load_got10k", "load_lasot", "load_nfs", "load_tc128", "load_trackingnet",
@@ -233,9 +234,15 @@ def _lasot_folders(root: Path) -> dict[str, Path]:
     return found
 
 
-def _lasot_sequence(name: str, folder: Path) -> Sequence:
+def _lasot_files(folder: Path) -> list[Path]:
+    """The annotation files of a LaSOT sequence that are parsed into arrays."""
+    flags = (folder / f"{f}.txt" for f in ("full_occlusion", "out_of_view"))
+    return [folder / "groundtruth.txt", *(p for p in flags if p.is_file())]
+
+
+def _lasot_sequence(name: str, folder: Path, cache: TableCache) -> Sequence:
     gt = folder / "groundtruth.txt"
-    boxes = _boxes(gt)
+    boxes = cache.get(gt, _boxes)
     # no img/ at all: annotations only (LaSOT's toolkit layout), scored but not run
     frames = _frames_for(folder / "img", len(boxes), gt, exact=True) \
         if (folder / "img").is_dir() else []
@@ -244,7 +251,7 @@ def _lasot_sequence(name: str, folder: Path) -> Sequence:
     for flag, code in (("full_occlusion", "FOC"), ("out_of_view", "OV")):
         path = folder / f"{flag}.txt"
         if path.is_file():
-            flags[code] = _flags(path, len(boxes)) == 1
+            flags[code] = cache.get(path, lambda p: _flags(p, len(boxes))) == 1
             absent |= flags[code]
     nlp = folder / "nlp.txt"
     seq = _sequence(name, folder, gt, boxes, frames, "lasot", absent=absent,
@@ -278,7 +285,10 @@ def load_lasot(root: Path | None, *, name: str = "lasot", subset: str = "test",
         names = [s for s in wanted if s in found]
     else:
         names = sorted(found)
-    seqs = [_lasot_sequence(s, found[s]) for s in names]
+    # 700,000 rows for the test set: parsed once, then read back while no file changes
+    cache = TableCache("lasot", [f for s in names for f in _lasot_files(found[s])])
+    seqs = [_lasot_sequence(s, found[s], cache) for s in names]
+    cache.save()
     ds = _finish(root, name, seqs, threshold=precision_threshold, attributes=attributes,
                  attribute_names={"FOC": "Full Occlusion", "OV": "Out-of-View"},
                  description=description or "LaSOT", preset="lasot")
