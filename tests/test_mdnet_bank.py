@@ -63,11 +63,13 @@ def test_a_bank_is_built_once_and_read_back(tmp_path: Path) -> None:
 
 
 def test_a_damaged_bank_file_is_rebuilt(tmp_path: Path) -> None:
-    first = _trainer(tmp_path)._bank(0)
+    expected = _trainer(tmp_path)._bank(0).pos.clone()  # a copy: the bank maps its file
     (path,) = (tmp_path / "cache" / "mdnet-banks").glob("*.pt")
-    path.write_bytes(path.read_bytes()[:100])
+    damaged = path.read_bytes()[:100]
+    path.unlink()  # a new file, as a crash would leave it (never rewritten under a mapping)
+    path.write_bytes(damaged)
     second = _trainer(tmp_path)._bank(0)
-    assert torch.equal(first.pos, second.pos) and path.stat().st_size > 100
+    assert torch.equal(expected, second.pos) and path.stat().st_size > 100
 
 
 def test_banked_training_steps_are_deterministic_and_finite(tmp_path: Path) -> None:

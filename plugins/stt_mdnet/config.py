@@ -276,6 +276,9 @@ class MDNetParams:
     #: an OTB-layout folder to judge on instead of the validation split (never a test set)
     pre_eval_root: str = ""
     pre_eval_every_s: float = 600.0
+    #: judge every this many domain iterations instead (0 = by pre_eval_every_s): the same
+    #: checkpoints however loaded the machine is, since training time depends on the load
+    pre_eval_every_k: int = 0
     pre_eval_frames: int = 0
     #: tracking seeds of each checkpoint evaluation ("0", "100-102", "1,5"): one seed is a
     #: noisy judge (the fp16 rounding of an unchanged head alone moved it ~5 AUC points)

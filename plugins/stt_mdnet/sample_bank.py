@@ -11,9 +11,10 @@ hundreds (docs/mdnet.md, "Training cost").
 The draws come from a random stream of their own per domain (seeded by the training seed and
 the domain's name), so a bank does not depend on when it is built, and one domain's bank is
 one file under ``<cache>/mdnet-banks/`` (written atomically, keyed like the feature maps plus
-the sampler settings and the seed): ours, ours-noinst and rtmdnet trained with one seed share
-it. A slot that drew fewer samples than asked repeats its own rows to fill the batch; a slot
-that drew none is marked empty and its frame sits the iteration out, as it would uncached.
+the sampler settings and the seed, and read memory-mapped): ours, ours-noinst and rtmdnet
+trained with one seed share it, on disk and in memory. A slot that drew fewer samples than
+asked repeats its own rows to fill the batch; a slot that drew none is marked empty and its
+frame sits the iteration out, as it would uncached.
 """
 
 from __future__ import annotations
@@ -115,12 +116,9 @@ def load_or_build(folder: Path | None, key: str, build: Callable[[], Bank]) -> B
     disk that cannot take it costs the next run the build, not this one)."""
     path = _path(folder, key) if folder is not None else None
     if path is not None and path.is_file():
-        try:
-            st = torch.load(path, map_location="cpu", weights_only=True)
-            if st.get("key") == key:
-                return Bank(st["frames"].numpy(), st["pos"], st["neg"], st["ok"])
-        except Exception:  # noqa: BLE001 - a truncated or foreign file is a miss
-            pass
+        bank = _read(path, key)
+        if bank is not None:
+            return bank
         path.unlink(missing_ok=True)
     bank = build()
     if path is not None:
@@ -136,5 +134,19 @@ def load_or_build(folder: Path | None, key: str, build: Callable[[], Bank]) -> B
                 Path(tmp).unlink(missing_ok=True)
                 raise
         except OSError:
-            pass
+            return bank
+        # served from the file from now on: trainings side by side share its page cache
+        return _read(path, key) or bank
     return bank
+
+
+def _read(path: Path, key: str) -> Bank | None:
+    """The bank in ``path``, memory-mapped (a pool's banks are GBs, and several trainings
+    read the same files); None when the file is damaged or holds another key."""
+    try:
+        st = torch.load(path, map_location="cpu", weights_only=True, mmap=True)
+        if st.get("key") == key:
+            return Bank(st["frames"].numpy(), st["pos"], st["neg"], st["ok"])
+    except Exception:  # noqa: BLE001 - a truncated or foreign file is a miss
+        pass
+    return None

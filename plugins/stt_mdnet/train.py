@@ -556,7 +556,9 @@ def train(dataset: Any, out: Path, params: MDNetParams, seed: int = 0,
             log.flush()
             save()
             last_ckpt = tr.elapsed
-        if judged and tr.elapsed - last_eval >= params.pre_eval_every_s:
+        due = (tr.k % params.pre_eval_every_k == 0 if params.pre_eval_every_k > 0
+               else tr.elapsed - last_eval >= params.pre_eval_every_s)
+        if judged and due:
             run_eval()
             last_eval = tr.elapsed
     if bar is not None:
