@@ -57,6 +57,20 @@ def judge_run(run: Path) -> dict[str, Any]:
     return {"checkpoints": out, "best": best}
 
 
+def _run_meta(run: Path, best: dict[str, Any] | None) -> dict[str, Any]:
+    """The run's summary (X.json, written when training ends); for a run stopped before
+    its end, the metadata its best judged checkpoint carries."""
+    summary = run.with_suffix(".json")
+    if summary.is_file():
+        return json.loads(summary.read_text())
+    if best is None:
+        raise FileNotFoundError(f"{summary}: no summary and no judged checkpoint")
+    import torch
+
+    snap = run.with_name(f"{run.stem}.k{best['iteration']}.pt")
+    return dict(torch.load(snap, map_location="cpu", weights_only=True)["meta"])
+
+
 def _digest(path: Path) -> str | None:
     return hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
 
@@ -68,9 +82,9 @@ def ship(run: Path, tracker: str, pool: Path | None = None,
     from stt_mdnet.weights import WEIGHTS_DIR
 
     weights_dir = weights_dir or WEIGHTS_DIR
-    meta = json.loads(run.with_suffix(".json").read_text())
     verdict = judge_run(run)
     best = verdict["best"]
+    meta = _run_meta(run, best)
     backbone = meta["backbone"]
     card_path = weights_dir / f"{tracker}.json"
     card = json.loads(card_path.read_text())
