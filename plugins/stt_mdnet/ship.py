@@ -125,6 +125,8 @@ def ship(run: Path, tracker: str, pool: Path | None = None,
     old = card.get("backbones", {}).get(backbone, {})
     if "backbone" in old:
         entry["backbone"] = old["backbone"]
+    if not won and "how" in old:
+        entry["how"] = old["how"]  # how the untrained head that still ships is drawn
     card.setdefault("backbones", {})[backbone] = entry
     card_path.write_text(json.dumps(card, indent=2) + "\n")
     return won
