@@ -19,10 +19,11 @@ iteration on the union of that iteration's negatives, with the continuous jitter
 
 Files written beside ``out`` (``X.pt``): ``X.pt`` (conv1-fc5, fp16, official key layout),
 ``X.ckpt`` (everything needed to resume: all branches, momentum, rng states, counters),
-``X.csv`` (one row per domain iteration), ``X.loss.png``, and when ``pre_eval_root`` is set,
-``X.eval.csv`` / ``X.eval.png`` (AUC on real held-out sequences against the random-conv
-control, over training time), ``X.eval_runs.csv`` (each (checkpoint, sequence, seed) AUC of
-the ``pre_eval_seeds``), ``X.kN.pt`` (every judged checkpoint, N = domain iterations) and
+``X.csv`` (one row per domain iteration), ``X.loss.png``, and when checkpoints are
+judged (the validation split, ``pre_val_count``, or ``pre_eval_root``): ``X.eval.csv`` /
+``X.eval.png`` (AUC on the held-out sequences against the untrained control, over training
+time), ``X.eval_runs.csv`` (each (checkpoint, sequence, seed) AUC of the
+``pre_eval_seeds``), ``X.kN.pt`` (every judged checkpoint, N = domain iterations) and
 ``X.best.pt`` (the checkpoint that measured best there).
 """
 
@@ -88,6 +89,16 @@ def collect_domains(dataset: Any, min_frames: int = 2) -> list[Domain]:
                 lambda i, fr=frames: fcache.frame_identity(fr, i))
             out.append(Domain(seq.name, seq.frame, gt, usable, ident))
     return out
+
+
+def _frame_identity(dom: Domain, i: int) -> tuple[str, np.ndarray | None]:
+    """Frame i's identity for the cache keys: its file's (no decoding), else a digest of its
+    pixels, returned with the decoded frame so the caller need not decode it again."""
+    ident = dom.ident(i) if dom.ident is not None else None
+    if ident is not None:
+        return ident, None
+    image = dom.frame(i)
+    return fcache.pixels_identity(image), image
 
 
 class _Trainer:
@@ -206,11 +217,7 @@ class _Trainer:
         """The cached (frame, scale) scene, computed and stored on a miss."""
         assert self.cache is not None
         box = dom.boxes[i]
-        ident = dom.ident(i) if dom.ident is not None else None
-        image = None
-        if ident is None:
-            image = dom.frame(i)
-            ident = fcache.pixels_identity(image)
+        ident, image = _frame_identity(dom, i)
         key = (f"{self.cache_prefix}|frame={ident}|box={[float(v) for v in box]!r}"
                f"|jitter={self.p.jitter_scale_base!r}^{float(level)!r}")
         entry = self.cache.get(key)
@@ -264,8 +271,9 @@ class _Trainer:
         if bank is not None:
             return bank
         p, dom = self.p, self.domains[d]
-        idents = [(dom.ident(int(i)) if dom.ident is not None else None) or f"#{int(i)}"
-                  for i in dom.usable]
+        # the frames' identities as the maps' keys name them (pixels where there is no file),
+        # so two in-memory domains with one name and the same boxes never share a bank
+        idents = [_frame_identity(dom, int(i))[0] for i in dom.usable]
         settings = "|".join(f"{k}={getattr(p, k)!r}" for k in (
             "pre_bank_slots", "pre_batch_pos", "pre_batch_neg", "pre_overlap_pos",
             "pre_overlap_neg", "pre_trans_pos", "pre_scale_pos", "pre_trans_neg",
