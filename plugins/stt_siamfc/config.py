@@ -38,6 +38,12 @@ class SiamFCParams:
     kernel_cells: int | None = 10
     #: NHWC tensors: the 14-block backbone on three 255-px crops 1.4x faster on CPU
     channels_last: bool = True
+    #: what runs the frozen backbone: ``torch``, ``onnxruntime`` (its ONNX export, cached on
+    #: disk; needs the ``onnx`` extra) or ``auto`` (onnxruntime when installed). The head and
+    #: the correlation stay in torch. ONNX Runtime is 2-5x faster on CPU
+    #: (benchmarks/bench_backbone_runtime.py) with features equal to ~2e-6 of their scale,
+    #: but not bit-equal to torch's, so the default keeps today's boxes
+    backbone_runtime: str = "torch"
 
     # --- tracking (the authors' SiamFC-3s values) ------------------------------------------
     exemplar_size: int = 127
@@ -92,6 +98,9 @@ class SiamFCParams:
             ("backbone_stride", self.backbone_stride in (4, 8, 16), "4, 8 or 16"),
             ("exemplar_margin", self.exemplar_margin >= 0, ">= 0"),
             ("kernel_cells", self.kernel_cells is None or self.kernel_cells >= 1, ">= 1"),
+            # stt_backbones.runtime.RUNTIMES, spelled out: this module stays free of torch
+            ("backbone_runtime", self.backbone_runtime in ("torch", "onnxruntime", "auto"),
+             "torch, onnxruntime or auto"),
             ("exemplar_size", self.exemplar_size >= 15 and self.exemplar_size % 2 == 1,
              "odd and >= 15"),
             ("instance_size", self.instance_size > self.exemplar_size

@@ -23,7 +23,8 @@ sub-pixel Sampler (a pyramid level when shrinking by 2x or more; the authors cro
 and resize), then the part outside the frame is painted with the frame's mean colour (the
 authors pad with it); the scale penalty multiplies the correlation before the bias, so the
 bias never changes which scale wins. Everything is float32; the runner's torch thread count is
-used as set.
+used as set. ``backbone_runtime`` picks what runs the frozen backbone (stt_backbones.runtime):
+torch by default, or ONNX Runtime (faster, features equal to torch's up to float rounding).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import torch
+from stt_backbones.runtime import frozen_runner
 from stt_dsst.dsst import frame_sampler
 from stt_dsst.features import Sampler, hann
 
@@ -73,6 +75,10 @@ class SiamFCTracker(Tracker):
         super().__init__(params, seed)
         p: SiamFCParams = self.params
         self.net = build_network(p)
+        # the backbone is exported / its session opened here, not on the first frame
+        self.backbone = frozen_runner(self.net.backbone, p.backbone_runtime,
+                                      channels_last=p.channels_last,
+                                      name=f"siamfc-{p.backbone_id}")
         n = p.num_scales
         self.scale_factors = p.scale_step ** (np.arange(n, dtype=np.float64) - n // 2)
         self.penalty = np.full(n, p.scale_penalty, dtype=np.float32)
@@ -111,7 +117,7 @@ class SiamFCTracker(Tracker):
         side = self.z_sz * net.exemplar_crop / p.exemplar_size
         z = self._tensor([self._crop(frames, side, net.exemplar_crop)])
         with torch.no_grad():
-            self.kernel = net.kernel(net.features(z))
+            self.kernel = net.kernel(self.backbone(z))
 
     def update(self, image: np.ndarray) -> tuple[np.ndarray, float]:
         p, net = self.params, self.net
@@ -120,7 +126,7 @@ class SiamFCTracker(Tracker):
         sides = self.x_sz * self.scale_factors
         x = self._tensor([self._crop(frames, s, p.instance_size) for s in sides])
         with torch.no_grad():
-            corr = net.correlation(self.kernel, net.features(x))
+            corr = net.correlation(self.kernel, self.backbone(x))
             scale = float(net.score_scale)
             bias = float(net.score_bias)
         up = self.up_size
