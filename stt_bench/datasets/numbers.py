@@ -29,8 +29,8 @@ from typing import Literal
 
 import numpy as np
 
-__all__ = ["TableFormat", "content_lines", "exact_table", "fast_table", "may_hold_empty_token",
-           "parse_table"]
+__all__ = ["PLAIN_MIN_BYTES", "TableFormat", "content_lines", "exact_table", "fast_table",
+           "is_plain", "may_hold_empty_token", "parse_table", "plain_matrix"]
 
 
 # One comma (with any blanks around it) or a run of blanks: the separators of every format.
@@ -39,6 +39,47 @@ _SPLIT = re.compile(r"\s*,\s*|\s+")
 # error: a line that is blank or starts with a comma, two commas in a row, a comma at the end.
 _NOT_PLAIN = re.compile(r"(?:^|\n)[ \t]*(?:,|\n|$)|,[ \t]*(?:,|\n|$)")
 _NOTHING = "(nothing between two separators)"
+
+
+# Byte classes of a "plain" table, the only text pandas' C reader is given: digits and '.'
+# become 'd', ',' '-' and LF stay, anything else is '?'. A run of 16 'd' is a number with more
+# digits than every supported pandas rounds as Python's float does (up to 15 digits each
+# reading is one correctly rounded division: the integer of the digits by a power of ten).
+_PLAIN_CLASSES = bytes(ord("d") if chr(c) in "0123456789." else c if chr(c) in ",-\n"
+                       else ord("?") for c in range(256))
+_TOO_LONG = b"d" * 16
+#: Texts shorter than this go to numpy's reader: pandas' fixed cost per call (~0.5 ms, and
+#: ~0.3 s to import it once) is more than it saves on a few hundred rows.
+PLAIN_MIN_BYTES = 16_384
+
+
+def is_plain(data: bytes) -> bool:
+    """Whether ``data`` holds only digits, '.', '-', ',' and line feeds, with no number of
+    more than 15 digits: text that :func:`plain_matrix` reads exactly as ``float`` would."""
+    classes = data.translate(_PLAIN_CLASSES)
+    return b"?" not in classes and _TOO_LONG not in classes
+
+
+def plain_matrix(data: bytes, rows: int) -> np.ndarray | None:
+    """``rows`` comma-separated lines of plain text (:func:`is_plain`; each line ended by a
+    line feed) as a float64 matrix by pandas' C reader, or None where it does not read them
+    as exactly that many full lines of numbers (then the slower readers judge the text).
+
+    With NA detection off and blank lines kept, pandas refuses an empty token, a line with
+    fewer or more fields than the first and any token that is not a number ('1-', '1.2.3',
+    '-'), so a table it returns holds one number per token; the NaN check covers a version
+    that would fill a short line instead."""
+    import pandas as pd
+
+    try:
+        frame = pd.read_csv(io.BytesIO(data), sep=",", header=None, dtype=np.float64,
+                            engine="c", na_filter=False, skip_blank_lines=False)
+    except (ValueError, OverflowError):  # pandas' ParserError and EmptyDataError included
+        return None
+    values = np.ascontiguousarray(frame.to_numpy(dtype=np.float64))  # rows, as numpy reads
+    if values.ndim != 2 or values.shape[0] != rows or np.isnan(values).any():
+        return None
+    return values
 
 
 def may_hold_empty_token(text: str) -> bool:
@@ -104,7 +145,13 @@ def fast_table(lines: list[str], fmt: TableFormat) -> np.ndarray | None:
     ``fmt.columns`` allows); else None, and the exact reader then says what is wrong."""
     if not lines:
         return None
-    if not fmt.empty_tokens and may_hold_empty_token("\n".join(lines)):
+    joined = "\n".join(lines)
+    if len(joined) >= PLAIN_MIN_BYTES:
+        data = joined.encode("utf-8") + b"\n"
+        values = plain_matrix(data, len(lines)) if is_plain(data) else None
+        if values is not None:  # no blank or inf, no empty token: only the count to check
+            return values if fmt.columns is None or fmt.columns(values.shape[1]) else None
+    if not fmt.empty_tokens and may_hold_empty_token(joined):
         return None
     try:
         with warnings.catch_warnings():

@@ -298,12 +298,18 @@ def load_or_leave_out(found: dict[str, TrackerResults], name: str, dataset: Data
 
 def load_results(tr: TrackerResults, dataset: Dataset) -> None:
     """Read every box and time file of ``tr`` (ResultFileError naming the file and line)."""
-    tr.boxes = {seq: _load_one(tr, seq, dataset) for seq in tr.files}
+    text = [seq for seq, path in tr.files.items() if path.suffix != ".mat"]
+    # the plain text files in one parse (a LaSOT-size tracker: 280 files, 700,000 rows);
+    # the others, file by file, in order, so the first bad file is still the one named
+    read = dict(zip(text, parser.plain_boxes([tr.files[s] for s in text]), strict=True))
+    tr.boxes = {seq: _load_one(tr, seq, dataset, read.get(seq)) for seq in tr.files}
     for seq, tpath in tr.times.items():
         tr.fps[seq] = _tracking_fps(parser.read_times(tpath))
 
 
-def _load_one(tr: TrackerResults, seq: str, dataset: Dataset) -> np.ndarray:
+def _load_one(tr: TrackerResults, seq: str, dataset: Dataset,
+              boxes: np.ndarray | None = None) -> np.ndarray:
+    """``seq``'s boxes from its file (``boxes``: already read from it)."""
     path = tr.files[seq]
     sequence = dataset[seq]
     first = 1  # the image number of a foreign result's row 1, when the file says so
@@ -312,7 +318,7 @@ def _load_one(tr: TrackerResults, seq: str, dataset: Dataset) -> np.ndarray:
         if math.isfinite(fps) and fps > 0:
             tr.fps[seq] = fps
         first = start if start is not None else 1
-    else:
+    elif boxes is None:
         boxes = parser.read_boxes(path)
     extra = len(boxes) - len(sequence)
     if tr.layout != "stt-bench" and extra > 0 and extra == sequence.start_frame - first:
