@@ -180,6 +180,42 @@ def _as_runs(value: Any) -> list[tuple[int, np.ndarray]]:
 
 
 @dataclass
+class _GroundTruthPass:
+    """Segments' ground truth joined for one vectorised pass, column-major (``[:, k]`` of a
+    row-major N x 4 array is a strided walk; numpy's per-column work is several times faster
+    on contiguous columns), and what depends on it alone: which frames are misses or left
+    out of the count (:func:`left_out`), each frame's segment and its place in it."""
+
+    gt: np.ndarray  # N x 4, Fortran order
+    seg_len: np.ndarray
+    starts: np.ndarray  # the first row of each segment
+    seg: np.ndarray  # each row's segment
+    later: np.ndarray  # rows past a segment's first (frame 1 is the initial box)
+    miss: np.ndarray | None
+    drop: np.ndarray | None
+
+    @classmethod
+    def build(cls, index: DatasetIndex, keys: tuple[tuple[int, int], ...]) -> _GroundTruthPass:
+        gts = [index.gts[i][start:] for i, start in keys]
+        seg_len = np.array([len(g) for g in gts], dtype=np.intp)
+        gt = np.empty((int(seg_len.sum()), 4), order="F")
+        np.concatenate(gts, out=gt)
+        starts = np.concatenate([[0], np.cumsum(seg_len)[:-1]]).astype(np.intp)
+        seg = np.repeat(np.arange(len(keys)), seg_len)
+        later = np.ones(len(gt), dtype=bool)
+        later[starts] = False
+        flags = [index.absent[i] if i < len(index.absent) else None for i, _ in keys]
+        absent = None
+        if any(f is not None for f in flags):
+            absent = np.concatenate([np.zeros(len(g), dtype=bool) if f is None else f[start:]
+                                     for f, g, (_, start) in zip(flags, gts, keys,
+                                                                 strict=True)])
+        miss, drop = left_out(index.preset, gt, absent)
+        return cls(gt=gt, seg_len=seg_len, starts=starts, seg=seg, later=later, miss=miss,
+                   drop=drop)
+
+
+@dataclass
 class DatasetIndex:
     """What every tracker's evaluation on one dataset shares: names, ground truth, groups and
     the preset's thresholds (built once per :func:`evaluate`)."""
@@ -196,6 +232,18 @@ class DatasetIndex:
     subset_rows: dict[str, list[int]]
     #: each sequence's benchmark-flagged absent frames (None: no flags)
     absent: list[np.ndarray | None] = field(default_factory=list)
+    #: the ground truth side of a scoring pass, by its segments (every OPE tracker with the
+    #: same sequences shares one: LaSOT's 700,000 rows are joined and judged once)
+    _passes: dict[tuple[tuple[int, int], ...], _GroundTruthPass] = field(
+        default_factory=dict, repr=False, compare=False)
+
+    def ground_truth_pass(self, keys: tuple[tuple[int, int], ...]) -> _GroundTruthPass:
+        """The ground truth of the segments ``keys`` ((sequence row, 0-based start) each),
+        joined in that order, with what the preset derives from it alone."""
+        found = self._passes.get(keys)
+        if found is None:
+            found = self._passes[keys] = _GroundTruthPass.build(self, keys)
+        return found
 
     @classmethod
     def build(cls, dataset: Dataset, preset: str | Preset = "otb",
@@ -339,8 +387,7 @@ class _Segments:
     runs start later or from another box, and their counts are pooled per sequence."""
 
     preds: list[np.ndarray]  # the run's boxes, padded to its ground truth
-    gts: list[np.ndarray]  # the ground truth from the run's start on
-    absents: list[np.ndarray | None]  # the absent flags from the run's start on
+    keys: list[tuple[int, int]]  # (sequence row, 0-based start): the ground truth's part
     owner: list[int]  # the row of the tracker's sequence each segment belongs to
     own_rows: list[int]  # rows the tracker gave (before padding)
     padded: dict[str, int]  # sequence -> rows added to its short results
@@ -351,7 +398,7 @@ def _segments(index: DatasetIndex, tname: str, rows: list[int],
     """Every run as a segment; a short run is padded by the preset's rule (and said, with a
     :class:`PaddingWarning`), a run longer than its ground truth is a ValueError."""
     p, names, gts = index.preset, index.names, index.gts
-    out = _Segments([], [], [], [], [], {})
+    out = _Segments([], [], [], [], {})
     for local_row, i in enumerate(rows):
         for start, pr in chosen[i]:
             n_gt = len(gts[i]) - start
@@ -374,9 +421,7 @@ def _segments(index: DatasetIndex, tname: str, rows: list[int],
                               f"truth {n_gt}; {padding_rule(p, n_gt - short)}",
                               PaddingWarning, stacklevel=4)
             out.preds.append(pr)
-            out.gts.append(gts[i][start:])
-            flags = index.absent[i] if i < len(index.absent) else None
-            out.absents.append(None if flags is None else flags[start:])
+            out.keys.append((i, start))
             out.owner.append(local_row)
     return out
 
@@ -394,6 +439,16 @@ class _Curves:
     invalid_boxes: int
 
 
+def _own_invalid(pred: np.ndarray, gtp: _GroundTruthPass, own_rows: list[int]) -> int:
+    """The tracker's own invalid boxes (NaN, w or h <= 0), before any repair; frame 1 is
+    the initial box and padding rows are the evaluator's, so neither counts."""
+    own = gtp.later
+    if any(n != length for n, length in zip(own_rows, gtp.seg_len.tolist(), strict=True)):
+        frame_no = np.arange(len(pred)) - np.repeat(gtp.starts, gtp.seg_len)
+        own = own & (frame_no < np.repeat(np.asarray(own_rows), gtp.seg_len))
+    return int((invalid(pred) & own).sum())
+
+
 def _sequence_curves(index: DatasetIndex, tname: str, segments: _Segments,
                      s_count: int) -> _Curves:
     """All segments scored in one vectorised pass (boxes prepared by the preset), their
@@ -406,24 +461,15 @@ def _sequence_curves(index: DatasetIndex, tname: str, segments: _Segments,
                        norm_precision=np.zeros((0, NORM_THRESHOLDS.size)),
                        precision_at=np.zeros(0), op_at=np.zeros((0, OP_THRESHOLDS.size)),
                        lengths=np.zeros(0, dtype=np.intp), invalid_boxes=0)
-    seg_len = np.array([len(g) for g in segments.gts], dtype=np.intp)
-    pred = np.concatenate(segments.preds)
-    gt = np.concatenate(segments.gts)
-    starts = np.concatenate([[0], np.cumsum(seg_len)[:-1]]).astype(np.intp)
-    seg = np.repeat(np.arange(n_seg), seg_len)
-    # the tracker's own invalid boxes (NaN, w or h <= 0), before any repair; frame 1 is
-    # the initial box and padding rows are the evaluator's, so neither counts
-    frame_no = np.arange(len(pred)) - np.repeat(starts, seg_len)
-    own = (frame_no >= 1) & (frame_no < np.repeat(np.asarray(segments.own_rows), seg_len))
-    invalid_boxes = int((invalid(pred) & own).sum())
-    prepared = prepare_boxes(pred, gt, p, starts=starts, label=tname)
+    gtp = index.ground_truth_pass(tuple(segments.keys))
+    seg_len, seg, drop, gt = gtp.seg_len, gtp.seg, gtp.drop, gtp.gt
+    # column-major like the ground truth: every per-column step reads contiguous memory
+    pred = np.empty(gt.shape, order="F")
+    np.concatenate(segments.preds, out=pred)
+    invalid_boxes = _own_invalid(pred, gtp, segments.own_rows)
+    prepared = prepare_boxes(pred, gt, p, starts=gtp.starts, label=tname)
     iou, cle, ncle = frame_errors(prepared, gt, p)
-    flags = None
-    if any(a is not None for a in segments.absents):
-        flags = np.concatenate([np.zeros(len(g), dtype=bool) if a is None else a
-                                for a, g in zip(segments.absents, segments.gts, strict=True)])
-    miss, drop = left_out(p, gt, flags)
-    for mask in (miss, drop):
+    for mask in (gtp.miss, drop):
         iou, cle, ncle = as_misses(mask, iou, cle, ncle)
     owner = np.asarray(segments.owner, dtype=np.intp)
     # OPE has one segment per sequence (owner is 0..S-1): no pooling needed
@@ -441,13 +487,24 @@ def _sequence_curves(index: DatasetIndex, tname: str, segments: _Segments,
                                                                 minlength=n_seg)
     totals = np.bincount(owner, weights=scored, minlength=s_count)
     denom = np.maximum(totals, 1)[:, None].astype(np.float64)
-    hits = np.bincount(seg, weights=(cle <= thr), minlength=n_seg)
+    # the success curve's and OP's thresholds binned at once, the counts then picked (as
+    # row-major arrays: the later means over sequences add in memory order)
+    iou_thr = np.union1d(p.success_thresholds, OP_THRESHOLDS)
+    above = count_greater(iou, seg, n_seg, iou_thr)
+
+    def pick(thresholds: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(above[:, np.searchsorted(iou_thr, thresholds)])
+
+    within = count_leq(cle, seg, n_seg, pthr)
+    at = int(np.searchsorted(pthr, thr))
+    hits = np.ascontiguousarray(within[:, at]) if at < pthr.size and pthr[at] == thr else \
+        np.bincount(seg, weights=(cle <= thr), minlength=n_seg)
     return _Curves(
-        success=pooled(count_greater(iou, seg, n_seg, p.success_thresholds)) / denom,
-        precision=pooled(count_leq(cle, seg, n_seg, pthr)) / denom,
+        success=pooled(pick(p.success_thresholds)) / denom,
+        precision=pooled(within) / denom,
         norm_precision=pooled(count_leq(ncle, seg, n_seg, NORM_THRESHOLDS)) / denom,
         precision_at=pooled(hits) / denom[:, 0],
-        op_at=pooled(count_greater(iou, seg, n_seg, OP_THRESHOLDS)) / denom,
+        op_at=pooled(pick(OP_THRESHOLDS)) / denom,
         lengths=lengths, invalid_boxes=invalid_boxes,
     )
 

@@ -27,7 +27,12 @@ def _forward_fill(boxes: np.ndarray, keep: np.ndarray) -> np.ndarray:
         return boxes
     src = np.where(keep, np.arange(keep.size), 0)
     np.maximum.accumulate(src, out=src)
-    return boxes[src]
+    if not boxes.flags.f_contiguous:
+        return boxes[src]
+    out = np.empty_like(boxes)  # column-major, as evaluate passes them: column by column
+    for j in range(boxes.shape[1]):
+        out[:, j] = boxes[:, j][src]
+    return out
 
 
 def prepare_boxes(pred: np.ndarray, gt: np.ndarray, preset: str | Preset = "otb",
@@ -115,12 +120,71 @@ def as_misses(mask: np.ndarray | None, iou: np.ndarray, cle: np.ndarray, ncle: n
 
 # ----------------------------------------------------------------------------- curves
 
+class _Bins:
+    """``np.searchsorted(thr, v, side="left")`` (how many thresholds lie below each value),
+    equal to it and about twice as fast on LaSOT-size arrays: two lookups in small tables
+    and one comparison instead of a binary search per value.
+
+    ``f(v) = clip(floor((v - lo) * scale), -1, cells)`` is monotone in ``v`` (each step
+    rounds monotonically), so a threshold whose cell ``f`` is below ``f(v)`` is below ``v``
+    and one whose cell is above is above; ``cells`` is chosen so that no cell holds two
+    thresholds, and the one a cell may hold is compared with ``v``. Values are never NaN
+    here (the counts map NaN to an infinity first)."""
+
+    def __init__(self, thr: np.ndarray) -> None:
+        self.thr = thr
+        self.tables: tuple[np.ndarray, np.ndarray] | None = None
+        lo, hi = (float(thr[0]), float(thr[-1])) if thr.size else (0.0, 0.0)
+        if not (np.isfinite(thr).all() and hi > lo and (np.diff(thr) > 0).all()):
+            return  # unsorted, repeated, infinite or one value: numpy's binary search
+        cells = 4 * thr.size
+        while cells <= 1 << 16:
+            self.lo, self.scale, self.cells = lo, cells / (hi - lo), cells
+            at = self._cells(thr)
+            if (np.diff(at) > 0).all():
+                # index -1 (below lo) is the last entry of each table
+                below = np.zeros(cells + 2, dtype=np.intp)
+                below[:cells + 1] = np.searchsorted(at, np.arange(cells + 1), side="left")
+                held = np.full(cells + 2, np.inf)
+                held[at] = thr
+                self.tables = below, held
+                return
+            cells *= 2
+
+    def _cells(self, values: np.ndarray) -> np.ndarray:
+        with np.errstate(over="ignore"):  # 1e308 * scale is inf: the top cell all the same
+            y = (values - self.lo) * self.scale
+        np.floor(y, out=y)
+        np.clip(y, -1, self.cells, out=y)
+        return y.astype(np.intp)
+
+    def below(self, values: np.ndarray) -> np.ndarray:
+        """#{thr < v} for each value."""
+        if self.tables is None:
+            return np.searchsorted(self.thr, values, side="left")
+        below, held = self.tables
+        c = self._cells(values)
+        return below[c] + (held[c] < values)
+
+
+_BINS: dict[bytes, _Bins] = {}
+
+
+def _bins(thr: np.ndarray) -> _Bins:
+    thr = np.asarray(thr, dtype=np.float64)
+    key = thr.tobytes()
+    found = _BINS.get(key)
+    if found is None:
+        found = _BINS[key] = _Bins(thr.copy())
+    return found
+
+
 def count_greater(values: np.ndarray, seg: np.ndarray, n_seg: int,
                    thr: np.ndarray) -> np.ndarray:
     """counts[s, j] = #{values > thr[j]} within segment s (NaN never counts)."""
     t = thr.size
     v = np.where(np.isnan(values), -np.inf, values)
-    k = np.searchsorted(thr, v, side="left")  # number of thresholds strictly below v
+    k = _bins(thr).below(v)  # number of thresholds strictly below v
     hist = np.bincount(seg * (t + 1) + k, minlength=n_seg * (t + 1)).reshape(n_seg, t + 1)
     return np.cumsum(hist[:, ::-1], axis=1)[:, ::-1][:, 1:]
 
@@ -130,7 +194,7 @@ def count_leq(values: np.ndarray, seg: np.ndarray, n_seg: int,
     """counts[s, j] = #{values <= thr[j]} within segment s (NaN never counts)."""
     t = thr.size
     v = np.where(np.isnan(values), np.inf, values)
-    k = np.searchsorted(thr, v, side="left")  # first threshold >= v
+    k = _bins(thr).below(v)  # first threshold >= v
     hist = np.bincount(seg * (t + 1) + k, minlength=n_seg * (t + 1)).reshape(n_seg, t + 1)
     return np.cumsum(hist, axis=1)[:, :t]
 
