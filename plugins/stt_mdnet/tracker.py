@@ -3,11 +3,19 @@
 Only the search region is ever cropped from the frame (cv2.warpAffine computes output pixels
 only), so the cost does not grow with frame size. Features come from one conv pass per scene and
 one vectorised RoIAlign per sample set; only fc4-fc6 learn online.
+
+With ``online_update="deferred"`` the fine-tuning leaves the frame path: an update triggered on
+frame t trains a copy of fc4-fc6 in a background thread on a snapshot of the sample memory and
+lands (weights and momentum swapped in) at the start of frame t + ``update_delay``. Landing by
+frame number, never by clock, keeps the boxes identical on every rerun and machine.
 """
 
 from __future__ import annotations
 
+import threading
+import time
 from collections import deque
+from collections.abc import Callable
 
 import cv2
 import numpy as np
@@ -51,6 +59,25 @@ class _SGD:
         for params, _ in self.groups:
             for t in params:
                 t.grad = None
+
+    def buffers_in_order(self) -> list[torch.Tensor | None]:
+        return [self.buffers.get(id(t)) for params, _ in self.groups for t in params]
+
+    def fork(self, groups: list[tuple[list[torch.Tensor], float]]) -> _SGD:
+        """The same optimiser on other tensors (a background copy), momentum cloned."""
+        twin = _SGD(groups, self.momentum, self.weight_decay)
+        flat = [t for params, _ in groups for t in params]
+        for t, buf in zip(flat, self.buffers_in_order(), strict=True):
+            if buf is not None:
+                twin.buffers[id(t)] = buf.clone()
+        return twin
+
+    def adopt(self, twin: _SGD) -> None:
+        """Take a background copy's momentum buffers for this optimiser's own tensors."""
+        flat = [t for params, _ in self.groups for t in params]
+        for t, buf in zip(flat, twin.buffers_in_order(), strict=True):
+            if buf is not None:
+                self.buffers[id(t)] = buf
 
     @torch.no_grad()
     def step(self) -> None:
@@ -96,6 +123,95 @@ class _Bank:
             [s * self.capacity + np.arange(self.count[s]) for s in slots]))
 
 
+class _NetHead:
+    """The live network's fc4-fc6 as the fine-tuning loop sees it (the inline path)."""
+
+    def __init__(self, net: torch.nn.Module, fc_params: list[torch.Tensor]) -> None:
+        self.net = net
+        self.params = fc_params + [net.branch_weight, net.branch_bias]
+
+    def score(self, x: torch.Tensor) -> torch.Tensor:
+        self.net.eval()
+        return self.net.fc(x)
+
+    def train_logits(self, x: torch.Tensor) -> torch.Tensor:
+        self.net.train()
+        return self.net.fc(x)
+
+    def done(self) -> None:
+        self.net.eval()
+
+
+class _CopyHead:
+    """A detached copy of fc4-fc6 that a background thread trains, with its own dropout
+    stream (``generator``), so nothing it does touches the live network or global RNG."""
+
+    def __init__(self, net: torch.nn.Module, generator: torch.Generator) -> None:
+        lin4, lin5 = net.fc4[0], net.fc5[1]
+        self.params = [t.detach().clone().requires_grad_(True) for t in (
+            lin4.weight, lin4.bias, lin5.weight, lin5.bias, net.branch_weight, net.branch_bias)]
+        self.generator = generator
+
+    def _forward(self, x: torch.Tensor, drop: bool) -> torch.Tensor:
+        w4, b4, w5, b5, bw, bb = self.params
+        h = torch.relu(torch.nn.functional.linear(x, w4, b4))
+        if drop:
+            h = h * self._mask(h)
+        h = torch.relu(torch.nn.functional.linear(h, w5, b5))
+        if drop:
+            h = h * self._mask(h)
+        return h @ bw[0].t() + bb[0]
+
+    def _mask(self, h: torch.Tensor) -> torch.Tensor:
+        # dropout p = 0.5 as MDNet's, scaled by 1 / (1 - p)
+        return (torch.rand(h.shape, generator=self.generator) >= 0.5).to(h.dtype) * 2.0
+
+    def score(self, x: torch.Tensor) -> torch.Tensor:
+        return self._forward(x, drop=False)
+
+    def train_logits(self, x: torch.Tensor) -> torch.Tensor:
+        return self._forward(x, drop=True)
+
+    def done(self) -> None:
+        pass
+
+    @torch.no_grad()
+    def load_into(self, net: torch.nn.Module) -> None:
+        lin4, lin5 = net.fc4[0], net.fc5[1]
+        for live, new in zip((lin4.weight, lin4.bias, lin5.weight, lin5.bias,
+                              net.branch_weight, net.branch_bias), self.params, strict=True):
+            live.copy_(new)
+
+
+class _Job:
+    """One background fine-tuning run; ``wait`` joins it (and re-raises what it raised)."""
+
+    def __init__(self, work: Callable[[], None], land_at: int, kind: str) -> None:
+        self.land_at = land_at
+        self.kind = kind
+        self.cpu_s = 0.0
+        self.error: BaseException | None = None
+        self._work = work
+        self.thread = threading.Thread(target=self._run, daemon=True, name=f"mdnet-{kind}")
+        self.thread.start()
+
+    def _run(self) -> None:
+        torch.set_num_threads(1)  # per thread: the frame path keeps its own thread count
+        start = time.thread_time()
+        try:
+            self._work()
+        except BaseException as exc:  # noqa: BLE001 - re-raised on the frame it lands
+            self.error = exc
+        finally:
+            self.cpu_s = time.thread_time() - start
+
+    def wait(self) -> None:
+        self.thread.join()
+        if self.error is not None:
+            raise RuntimeError(f"background {self.kind} update failed: {self.error}") \
+                from self.error
+
+
 class MDNetTracker(Tracker):
     """RT-MDNet tracker; the loss and weights come from the params (ours / rtmdnet / ablation)."""
 
@@ -111,6 +227,19 @@ class MDNetTracker(Tracker):
         self.fc_params = (list(self.net.fc4.parameters()) + list(self.net.fc5.parameters()))
         if p.channels_last:
             self.net = self.net.to(memory_format=torch.channels_last)
+        self._backbone: Callable[[torch.Tensor], torch.Tensor] | None = None
+        if p.backbone_runtime != "torch" and not self.net.is_vggm:
+            from stt_backbones.runtime import frozen_runner
+
+            self._backbone = frozen_runner(self.net.backbone, p.backbone_runtime,
+                                           channels_last=bool(p.channels_last),
+                                           name=f"mdnet-{p.backbone_id}")
+        self._job: _Job | None = None
+        self._pending: str | None = None
+        #: thread CPU seconds of the background updates since the last ``init``
+        self.background_cpu_s = 0.0
+        #: frame index (0 = the first frame) at which the last weight update landed
+        self.weights_frame = 0
 
     # --- geometry --------------------------------------------------------------------------
 
@@ -193,6 +322,8 @@ class MDNetTracker(Tracker):
         return self._conv(self._to_tensor([self._crop(image, sc)]))
 
     def _conv(self, x: torch.Tensor) -> torch.Tensor:
+        if self._backbone is not None:
+            return self._backbone(x)
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bool(self.params.conv_bf16)):
             return self.net.features(x).float()
 
@@ -216,58 +347,127 @@ class MDNetTracker(Tracker):
                               p.focal_reduction)
         return binary_loss(pos_logits, neg_logits)
 
-    def _index_stream(self, n: int, total: int) -> np.ndarray:
+    @staticmethod
+    def _index_stream(n: int, total: int, rng: np.random.Generator) -> np.ndarray:
         """``total`` indices from concatenated shuffles of range(n) (RT's repeated perms)."""
         reps = -(-total // max(n, 1))
-        return np.concatenate([self.rng.permutation(n) for _ in range(reps)])[:total]
+        return np.concatenate([rng.permutation(n) for _ in range(reps)])[:total]
+
+    # --- background updates (online_update="deferred") -------------------------------------
+
+    def _defer(self, kind: str, opt: _SGD, pos: torch.Tensor, neg: torch.Tensor,
+               iters: int) -> None:
+        """Start fine-tuning a copy of the head on ``pos`` / ``neg`` (snapshots) in the
+        background; it lands at frame ``frame_idx + update_delay``."""
+        p = self.params
+        rng = np.random.default_rng(int(self.rng.integers(2 ** 63)))
+        gen = torch.Generator().manual_seed(int(self.rng.integers(2 ** 63)))
+        head = _CopyHead(self.net, gen)
+        # the optimiser's groups are (fc4 + fc5, lr) and (fc6, lr * lr_mult_fc6), in that order
+        twin = opt.fork([(head.params[:4], opt.groups[0][1]), (head.params[4:], opt.groups[1][1])])
+
+        def work() -> None:
+            self._train(twin, pos, neg, iters, head=head, rng=rng)
+
+        job = _Job(work, self.frame_idx + max(1, p.update_delay), kind)
+        job.head, job.twin, job.opt = head, twin, opt  # type: ignore[attr-defined]
+        self._job = job
+
+    def _request(self, kind: str) -> None:
+        """A long- or short-term update is due: start it now, or once the one in flight lands
+        (a short-term request wins: the target was lost)."""
+        if self._job is None:
+            self._start(kind)
+        elif self._pending != "short":
+            self._pending = kind
+
+    def _start(self, kind: str) -> None:
+        p = self.params
+        last = p.n_frames_short if kind == "short" else None
+        pos = self.pos_mem.flat[self.pos_mem.rows(last)]  # gathered now: the ring moves on
+        neg = self.neg_mem.flat[self.neg_mem.rows()]
+        self._defer(kind, self.opt_update, pos, neg, p.maxiter_update)
+
+    def _land(self) -> None:
+        """Swap in the background job's weights when its frame has come (waiting if the job
+        is late: the frame, not the clock, decides what the head is)."""
+        job = self._job
+        if job is None or job.land_at > self.frame_idx:
+            return
+        job.wait()
+        self._job = None
+        self.background_cpu_s += job.cpu_s
+        job.head.load_into(self.net)  # type: ignore[attr-defined]
+        job.opt.adopt(job.twin)  # type: ignore[attr-defined]
+        self.weights_frame = self.frame_idx
+        if self._pending is not None:
+            kind, self._pending = self._pending, None
+            self._start(kind)
+
+    def _drop_job(self) -> None:
+        """Wait for a job in flight and discard it (a re-``init`` or ``close``)."""
+        if self._job is not None:
+            self._job.thread.join()
+            self.background_cpu_s += self._job.cpu_s
+        self._job = None
+        self._pending = None
+
+    def close(self) -> None:
+        self._drop_job()
 
     def _train(self, opt: _SGD, pos: torch.Tensor, neg: torch.Tensor,
                iters: int, pos_rows: torch.Tensor | None = None,
-               neg_rows: torch.Tensor | None = None) -> None:
+               neg_rows: torch.Tensor | None = None, *,
+               head: _NetHead | _CopyHead | None = None,
+               rng: np.random.Generator | None = None) -> None:
         """RT-MDNet's fine-tuning loop with hard-negative mining (spec 6.2 step 4).
 
         ``pos`` / ``neg`` are feature tables; ``*_rows`` restrict them to some rows (a bank's
-        entries) without copying the table.
+        entries) without copying the table. ``head`` / ``rng`` default to the live network and
+        the tracker's stream (a background job passes its own copies).
         """
         p = self.params
+        head = head if head is not None else _NetHead(self.net, self.fc_params)
+        rng = rng if rng is not None else self.rng
         n_pos = len(pos_rows) if pos_rows is not None else len(pos)
         n_neg = len(neg_rows) if neg_rows is not None else len(neg)
         if n_pos == 0 or n_neg == 0 or iters <= 0:
             return
         n_cand = max(p.batch_neg, p.batch_neg_cand)
-        pos_idx = torch.from_numpy(self._index_stream(n_pos, iters * p.batch_pos))
-        neg_idx = torch.from_numpy(self._index_stream(n_neg, iters * n_cand))
+        pos_idx = torch.from_numpy(self._index_stream(n_pos, iters * p.batch_pos, rng))
+        neg_idx = torch.from_numpy(self._index_stream(n_neg, iters * n_cand, rng))
         if pos_rows is not None:
             pos_idx = pos_rows[pos_idx]
         if neg_rows is not None:
             neg_idx = neg_rows[neg_idx]
-        params = self.fc_params + [self.net.branch_weight, self.net.branch_bias]
+        params = head.params
         for it in range(iters):
             pb = pos[pos_idx[it * p.batch_pos:(it + 1) * p.batch_pos]]
             cand = neg[neg_idx[it * n_cand:(it + 1) * n_cand]]
             if n_cand > p.batch_neg:
-                self.net.eval()
                 with torch.no_grad(), self._autocast(mining=True):
-                    score = torch.cat([self.net.fc(cand[s:s + p.batch_test])[:, 1].float()
+                    score = torch.cat([head.score(cand[s:s + p.batch_test])[:, 1].float()
                                        for s in range(0, len(cand), p.batch_test)])
                 nb = cand[torch.topk(score, min(p.batch_neg, len(cand))).indices]
             else:
                 nb = cand
-            self.net.train()
             with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bool(p.train_bf16)):
-                logits = self.net.fc(torch.cat([pb, nb]))
+                logits = head.train_logits(torch.cat([pb, nb]))
             logits = logits.float()
             loss = self._loss(logits[:len(pb)], logits[len(pb):])
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(params, p.grad_clip)
             opt.step()
-        self.net.eval()
+        head.done()
 
     # --- first frame -----------------------------------------------------------------------
 
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
         p = self.params
+        self._drop_job()
+        self.background_cpu_s = 0.0
+        self.weights_frame = 0
         torch.manual_seed(self.seed)
         self.rng = np.random.default_rng(self.seed)
         gen = torch.Generator().manual_seed(self.seed)
@@ -321,7 +521,12 @@ class MDNetTracker(Tracker):
 
         self.opt_init = self._make_optimizer(p.lr_init)
         self.opt_update = self._make_optimizer(p.lr_update)
-        self._train(self.opt_init, pos_f, neg_f, p.maxiter_init)
+        later = min(max(0, p.init_deferred_iters), p.maxiter_init) \
+            if p.online_update == "deferred" else 0
+        self._train(self.opt_init, pos_f, neg_f, p.maxiter_init - later)
+        self.frame_idx = 0
+        if later:  # the rest of the first frame's training, off the frame path
+            self._defer("init", self.opt_init, pos_f, neg_f, later)
 
         self.bbreg = BBoxRegressor(p.bbreg_ridge, p.overlap_bbreg, p.scale_bbreg)
         if p.bbreg and len(bb_boxes) > 1:
@@ -335,7 +540,6 @@ class MDNetTracker(Tracker):
         self.pos_mem.append(pos_f[pi])
         self.neg_mem.append(neg_f[ni])
         self.trans = p.trans_f
-        self.frame_idx = 0
         self.n_fail = 0
         self.fail_run = 0  # consecutive failed frames up to now
 
@@ -390,6 +594,7 @@ class MDNetTracker(Tracker):
     def update(self, image: np.ndarray) -> tuple[np.ndarray, float]:
         p = self.params
         self.frame_idx += 1
+        self._land()
         self.img_wh = (int(image.shape[1]), int(image.shape[0]))
         wh = self.img_wh
         cands = gen_samples("gaussian", self.target, p.n_samples, self.rng, wh, self.trans,
@@ -414,15 +619,24 @@ class MDNetTracker(Tracker):
 
         if success and self.frame_idx % max(1, p.collect_interval) == 0:
             self._collect(image, fmap, sc, cands, feats)
+        deferred = p.online_update == "deferred"
         if not success:
             if (self.fail_run - 1) % max(1, p.fail_update_interval) == 0:
                 # short-term update: recent positives only
-                self._train(self.opt_update, self.pos_mem.flat, self.neg_mem.flat,
-                            p.maxiter_update, self.pos_mem.rows(p.n_frames_short),
-                            self.neg_mem.rows())
+                if deferred:
+                    self._request("short")
+                else:
+                    self._train(self.opt_update, self.pos_mem.flat, self.neg_mem.flat,
+                                p.maxiter_update, self.pos_mem.rows(p.n_frames_short),
+                                self.neg_mem.rows())
+                    self.weights_frame = self.frame_idx
         elif self.frame_idx % p.long_interval == 0:  # long-term update
-            self._train(self.opt_update, self.pos_mem.flat, self.neg_mem.flat,
-                        p.maxiter_update, self.pos_mem.rows(), self.neg_mem.rows())
+            if deferred:
+                self._request("long")
+            else:
+                self._train(self.opt_update, self.pos_mem.flat, self.neg_mem.flat,
+                            p.maxiter_update, self.pos_mem.rows(), self.neg_mem.rows())
+                self.weights_frame = self.frame_idx
         return result, score
 
     def _collect(self, image: np.ndarray, fmap: torch.Tensor, sc: _Scene,

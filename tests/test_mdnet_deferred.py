@@ -1,0 +1,118 @@
+"""Deferred (background) fine-tuning of the MDNet trackers: off the frame path, landing on a
+fixed frame, and the same boxes on every rerun whatever the machine's load."""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+
+import numpy as np
+import pytest
+import torch
+from stt_mdnet.config import OursParams
+from stt_mdnet.tracker import MDNetTracker
+
+from tests.test_mdnet_tracking import _sequence
+
+
+def _params(**changes: object) -> OursParams:
+    base = OursParams(weights="random", maxiter_init=12, lr_init=1e-3, n_neg_init=800,
+                      n_bbreg=100, n_replicates=4, maxiter_update=4, long_interval=4,
+                      online_update="deferred", init_deferred_iters=8, update_delay=3)
+    return dataclasses.replace(base, **changes)
+
+
+def _fc_state(tracker: MDNetTracker) -> list[torch.Tensor]:
+    net = tracker.net
+    return [t.detach().clone() for t in (net.fc4[0].weight, net.fc5[1].weight,
+                                         net.branch_weight)]
+
+
+def _run(params: OursParams, frames: list[np.ndarray], gt: np.ndarray) -> np.ndarray:
+    tracker = MDNetTracker(params, seed=3)
+    tracker.init(frames[0], gt[0])
+    out = [gt[0]] + [tracker.update(f)[0] for f in frames[1:]]
+    tracker.close()
+    return np.asarray(out)
+
+
+def test_first_frame_rest_lands_on_its_frame() -> None:
+    frames, gt = _sequence(n=8)
+    tracker = MDNetTracker(_params(long_interval=100), seed=0)
+    tracker.init(frames[0], gt[0])
+    after_init = _fc_state(tracker)
+    assert tracker.weights_frame == 0
+    for k in (1, 2):  # frames before the landing score with the head init left
+        tracker.update(frames[k])
+        assert all(torch.equal(a, b) for a, b in zip(after_init, _fc_state(tracker), strict=True))
+    tracker.update(frames[3])  # update_delay = 3: the background iterations land here
+    assert tracker.weights_frame == 3
+    assert not all(torch.equal(a, b) for a, b in zip(after_init, _fc_state(tracker), strict=True))
+    assert tracker.background_cpu_s > 0
+    tracker.close()
+
+
+def test_reruns_give_the_same_boxes_under_load() -> None:
+    """The landing frame, not the clock, decides the head: a busy CPU beside the tracker
+    (so the background job is late) changes nothing."""
+    frames, gt = _sequence(n=24)
+    quiet = _run(_params(), frames, gt)
+    stop = threading.Event()
+
+    def burn() -> None:
+        x = np.random.default_rng(0).random((300, 300))
+        while not stop.is_set():
+            x = x @ x.T / 300.0
+
+    hogs = [threading.Thread(target=burn, daemon=True) for _ in range(2)]
+    for h in hogs:
+        h.start()
+    try:
+        busy = _run(_params(), frames, gt)
+    finally:
+        stop.set()
+        for h in hogs:
+            h.join()
+    np.testing.assert_array_equal(quiet, busy)
+
+
+def test_a_request_while_one_is_in_flight_waits_for_it() -> None:
+    """Updates never overlap: a long-term one due while the first frame's rest is still
+    training starts when that lands (and its own landing is update_delay after)."""
+    frames, gt = _sequence(n=10)
+    tracker = MDNetTracker(_params(long_interval=2, success_thr=-1e9), seed=0)
+    tracker.init(frames[0], gt[0])
+    landed = []
+    for k in range(1, 10):
+        tracker.update(frames[k])
+        landed.append(tracker.weights_frame)
+    tracker.close()
+    # init's job lands at 3 and starts the long-term update asked for on frame 2 -> 6;
+    # frame 4's and 6's requests start at 6 -> lands at 9
+    assert landed == [0, 0, 3, 3, 3, 6, 6, 6, 9]
+
+
+def test_reinit_and_close_discard_the_job_in_flight() -> None:
+    frames, gt = _sequence(n=6)
+    tracker = MDNetTracker(_params(), seed=0)
+    tracker.init(frames[0], gt[0])
+    tracker.update(frames[1])
+    tracker.init(frames[2], gt[2])  # VOT's re-initialisation: the old job must not land
+    assert tracker.weights_frame == 0 and tracker._job is not None
+    tracker.close()
+    assert tracker._job is None
+
+
+def test_inline_default_is_unchanged() -> None:
+    assert OursParams().online_update == "inline"
+    assert OursParams().backbone_runtime == "torch"
+    rt = OursParams(profile="realtime")
+    assert (rt.online_update, rt.backbone_runtime) == ("deferred", "auto")
+    assert rt.maxiter_update == OursParams().maxiter_update
+
+
+@pytest.mark.parametrize("change", [{"online_update": "later"}, {"update_delay": 0},
+                                    {"backbone_runtime": "tensorrt"}])
+def test_bad_settings_say_what_is_allowed(change: dict[str, object]) -> None:
+    with pytest.raises(ValueError, match=next(iter(change))):
+        OursParams(**change)  # type: ignore[arg-type]
