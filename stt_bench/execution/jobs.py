@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import random
 import sys
+import time
 import traceback
 import zlib
 from collections.abc import Callable
@@ -101,10 +102,17 @@ def compute_job(registry: Registry, job: JobSpec,
         spec = registry.tracker_spec(job.tracker)
         _seed_everything(seed)
         tracker = spec.factory(build_params(spec, job.overrides), seed)
+        cpu_start = time.process_time()
         try:
             record = exp.execute(tracker, job.sequence, plan, on_frame=on_frame)
         finally:
             close_tracker(tracker)  # trackers holding processes or devices release them
+        # FPS is the caller's wall time of init/update; CPU the tracker spends off that path
+        # (a background fine-tuning thread) is recorded beside it so the FPS stays honest
+        cpu = {"process_cpu_s": round(time.process_time() - cpu_start, 3)}
+        background = getattr(tracker, "background_cpu_s", None)
+        if isinstance(background, float | int):
+            cpu["background_cpu_s"] = round(float(background), 3)
     except Exception as exc:  # noqa: BLE001 - one failing job must not end the run
         where = f" (run {plan.index}: {plan.label})" if plan.label else ""
         text = (f"tracker {job.tracker!r} failed on sequence {job.sequence.name!r}{where}\n"
@@ -122,7 +130,7 @@ def compute_job(registry: Registry, job: JobSpec,
     return JobOutcome(job.tracker, job.sequence.name, "done", run=plan.index,
                       frames=record.frames, invalid_boxes=invalid,
                       fps=speed.get("fps", float("nan")), speed=speed, files=record.files,
-                      worker=where_am_i())
+                      worker={**where_am_i(), **cpu})
 
 
 def store_job(job: JobSpec, outcome: JobOutcome) -> None:

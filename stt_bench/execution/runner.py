@@ -307,6 +307,10 @@ class _Run:
             "failed": {self.label(o): o.error for o in mine if o.status == "failed"},
             "skipped": [q for t, q in summary.skipped if t == name],
             "invalid_boxes": sum(o.invalid_boxes for o in mine),
+            # process CPU of the runs (decoding thread included) and, of it, what trackers
+            # spent in background threads off the timed path (deferred fine-tuning)
+            "cpu_s": {key: round(sum(o.worker.get(key, 0.0) for o in mine), 3)
+                      for key in ("process_cpu_s", "background_cpu_s")},
             "executor": {"name": executor.name, "workers": executor.workers,
                          "concurrent_per_host": executor.concurrent_per_host},
             "timeouts": {"frame_s": getattr(executor, "timeout_frame", None),
