@@ -35,7 +35,8 @@ from tests.conftest import TOY_PLUGIN
 from tests.targets import translating_sequence
 
 N, FPS = 40, 30.0
-JSON_KEYS = {"frame", "time", "box", "confidence", "latency_ms", "e2e_ms", "skipped"}
+JSON_KEYS = {"frame", "time", "box", "confidence", "latency_ms", "e2e_ms", "skipped",
+             "weights_frame"}
 
 
 class Clip:
@@ -541,3 +542,22 @@ def test_ctrl_c_and_early_close_stop_cleanly(tmp_path: Path, clip: Clip,
     assert _decoders()
     results.close()  # a caller that stops early: the decoder thread goes at once
     assert not _decoders()
+
+
+def test_weights_frame_is_the_source_frame_of_the_last_model_change() -> None:
+    """A tracker that says which of its calls last changed its model (weights_frame, counted
+    in calls since init) gets it reported in source frames, skipped frames included."""
+    from stt_bench.live.output import _draw
+    from stt_bench.live.session import LiveResult, _weights_source_frame
+
+    class Learner:
+        weights_frame = 2
+
+    assert _weights_source_frame(Learner(), [0, 3, 7]) == 7  # its 2nd update: source frame 7
+    assert _weights_source_frame(Learner(), [0, 3]) is None  # not yet called that often
+    assert _weights_source_frame(object(), [0, 3, 7]) is None  # says nothing
+    image = np.zeros((360, 1600, 3), np.uint8)  # wide enough for the whole status line
+    res = LiveResult(7, 0.0, np.array([10.0, 10, 20, 20]), 1.0, 0.01, False, 0.02, image, 7)
+    assert res.to_json()["weights_frame"] == 7
+    plain = LiveResult(7, 0.0, np.array([10.0, 10, 20, 20]), 1.0, 0.01, False, 0.02, image)
+    assert not np.array_equal(_draw(image, res, None), _draw(image, plain, None))

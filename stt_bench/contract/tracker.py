@@ -47,6 +47,10 @@ class Tracker(ABC):
     #: external process: TraX's round trip); set after each call, and the timed loop records
     #: it instead of its own clock, which would include the transfer. None: use the clock.
     reported_time: float | None = None
+    #: Which of the tracker's own frames (0 = the ``init`` frame, k = the k-th ``update``
+    #: after it) last changed its model, for trackers that learn online; the live overlay
+    #: shows it. None: the tracker does not say.
+    weights_frame: int | None = None
 
     def __init__(self, params: Any | None = None, seed: int = 0) -> None:
         self.params = params if params is not None else self.Params()

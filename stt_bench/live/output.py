@@ -63,6 +63,8 @@ def _draw(image: np.ndarray, result: LiveResult, rate: float | None) -> np.ndarr
             parts.append(f"tracker {1.0 / result.latency:.0f} fps")
         if result.e2e is not None:
             parts.append(f"e2e {result.e2e * 1e3:.0f} ms")
+        if result.weights_frame is not None:
+            parts.append(f"weights from frame {result.weights_frame}")
     if rate is not None:
         parts.append(f"tracked {rate:.1f} frames/s")
     scale = max(0.4, h / 900)

@@ -182,6 +182,9 @@ class LiveResult:
     skipped: bool
     e2e: float | None
     image: np.ndarray | None = field(default=None, repr=False, compare=False)
+    #: the source frame whose update last changed the tracker's model (its weights), where
+    #: the tracker says (``Tracker.weights_frame``); None otherwise
+    weights_frame: int | None = None
 
     def to_json(self) -> dict[str, Any]:
         """The JSON-lines record (finite numbers only: NaN becomes null)."""
@@ -193,7 +196,16 @@ class LiveResult:
                 "confidence": num(self.confidence, 6),
                 "latency_ms": num(None if self.latency is None else self.latency * 1e3, 3),
                 "e2e_ms": num(None if self.e2e is None else self.e2e * 1e3, 3),
-                "skipped": self.skipped}
+                "skipped": self.skipped, "weights_frame": self.weights_frame}
+
+
+def _weights_source_frame(tracker: Any, called: list[int]) -> int | None:
+    """The source frame of the tracker's ``weights_frame`` (counted in its own calls since
+    ``init``: with the latest-frame policy, source frames are skipped between calls)."""
+    k = getattr(tracker, "weights_frame", None)
+    if not isinstance(k, int) or not 0 <= k < len(called):
+        return None
+    return called[k]
 
 
 BoxLike = np.ndarray | list[float] | tuple[float, float, float, float]
@@ -245,6 +257,7 @@ def track(source: str | int | Path | Source, tracker: str | Tracker,
         decoder = _Decoder(src, buffer, pace, max_frames)
         decoder.start()
         last: np.ndarray | None = None
+        called: list[int] = []  # source frame of each tracker call (init first)
         for (index, t, image), dropped in decoder.items():
             for d_index, d_time in dropped:  # dropped while the tracker was busy
                 yield LiveResult(d_index, d_time, last.copy() if last is not None else
@@ -259,7 +272,9 @@ def track(source: str | int | Path | Source, tracker: str | Tracker,
                 confidence = c if math.isfinite(c) else None
             done = time.monotonic()
             last = box
-            yield LiveResult(index, t, box.copy(), confidence, seconds, False, done - t, image)
+            called.append(index)
+            yield LiveResult(index, t, box.copy(), confidence, seconds, False, done - t, image,
+                             _weights_source_frame(trk, called))
     finally:
         if decoder is not None:
             decoder.close()
