@@ -45,7 +45,7 @@ _HERE = Path(__file__).resolve().parent.parent  # the stt_bench package
 _SOURCES = ("evaluation/__init__.py", "evaluation/aggregation.py", "evaluation/metrics.py",
             "evaluation/presets.py", "evaluation/significance.py", "evaluation/scoring.py",
             "evaluation/cache.py", "results/discovery.py", "results/parser.py",
-            "results/store.py", "results/timing.py", "boxes.py")
+            "results/store.py", "results/timing.py", "datasets/numbers.py", "boxes.py")
 _code_digest: str | None = None
 
 

@@ -9,6 +9,7 @@ third-party experiment is scored without a line changing here."""
 from __future__ import annotations
 
 import math
+import os
 import warnings
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
@@ -30,7 +31,7 @@ from stt_bench.evaluation import (
 )
 from stt_bench.experiments.base import Experiment
 from stt_bench.experiments.catalog import make_experiment
-from stt_bench.results.discovery import LazyBoxes, TrackerResults, find_results, load_or_leave_out
+from stt_bench.results.discovery import LazyBoxes, TrackerResults, find_results, load_results
 from stt_bench.results.store import ResultFileError, ResultStore
 
 __all__ = ["ANALYSES", "Analysis", "ExperimentScores", "OnePassAnalysis", "RunsAnalysis",
@@ -76,25 +77,29 @@ def evaluate_results(dataset: Dataset, results_dir: Path, *, trackers: list[str]
     evaluated: dict[str, TrackerEvaluation] = {}
     eval_notes: list[str] = []
     keys: dict[str, str | None] = {}
-    for name, tr in list(found.items()):
+    fresh: list[str] = []
+    for name, tr in found.items():
         key = keys[name] = store.key(tr) if store is not None else None
         hit = store.get(key) if store is not None else None
         if hit is not None:
             evaluated[name], per_tracker[name], tr.fps = hit
             tr.boxes = LazyBoxes(tr, dataset)
+        else:
+            fresh.append(name)
+    for name, outcome in zip(fresh, _evaluate_fresh(found, fresh, dataset, index, preset),
+                             strict=True):
+        if isinstance(outcome, ResultFileError):  # unreadable: the rest go on
+            if trackers:
+                raise outcome
+            del found[name], keys[name]
+            skipped.append(f"tracker {name!r} left out: {outcome}")
             continue
-        if not load_or_leave_out(found, name, dataset, strict=bool(trackers),
-                                 skipped=skipped):
-            del keys[name]  # unreadable: the rest go on
-            continue
-        per_tracker[name] = _check_lengths(dataset, tr, preset)
-        with warnings.catch_warnings():
-            # padding is reported by _check_lengths, naming the file
-            warnings.simplefilter("ignore", PaddingWarning)
-            evaluated[name] = evaluate_tracker(index, name, tr.boxes, fps=tr.fps,
-                                               failed=list(tr.failed), notes=eval_notes)
+        evaluated[name], per_tracker[name], notes_of = outcome
+        eval_notes += notes_of
         if store is not None:
-            store.put(key, evaluated[name], per_tracker[name], tr.fps)
+            store.put(keys[name], evaluated[name], per_tracker[name], found[name].fps)
+    evaluated = {name: evaluated[name] for name in found if name in evaluated}
+    per_tracker = {name: per_tracker[name] for name in found if name in per_tracker}
     notes = skipped + [n for ns in per_tracker.values() for n in ns]
     # the bootstrap columns are the costliest part of a cached report: cached as well
     sig_key = store.significance_key(keys, DEFAULT_RESAMPLES, DEFAULT_SEED) \
@@ -105,6 +110,40 @@ def evaluate_results(dataset: Dataset, results_dir: Path, *, trackers: list[str]
     if store is not None and columns is None:
         store.put_object(sig_key, result.significance)
     return result, found, notes
+
+
+def _evaluate_fresh(found: dict[str, TrackerResults], names: list[str], dataset: Dataset,
+                    index: DatasetIndex, preset: str
+                    ) -> list[tuple[TrackerEvaluation, list[str], list[str]] | ResultFileError]:
+    """Read and score the trackers ``names`` (no cached evaluation), two at a time where
+    there are two cores: the parse (pandas) and numpy's passes release the GIL, and a
+    LaSOT-size report is most of its time here. Each outcome is (evaluation, the tracker's
+    notes, the evaluation's notes), or the ResultFileError that left the tracker unread, in
+    ``names`` order; any other error is raised for the first tracker in that order, as a
+    one-at-a-time loop would raise it."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def one(name: str) -> tuple[TrackerEvaluation, list[str], list[str]] | ResultFileError:
+        tr = found[name]
+        try:
+            load_results(tr, dataset)
+        except ResultFileError as exc:
+            return exc
+        notes = _check_lengths(dataset, tr, preset)
+        eval_notes: list[str] = []
+        evaluation = evaluate_tracker(index, name, tr.boxes, fps=tr.fps,
+                                      failed=list(tr.failed), notes=eval_notes)
+        return evaluation, notes, eval_notes
+
+    workers = min(len(names), os.cpu_count() or 1, 2)
+    # padding is reported by _check_lengths, naming the file; the filter is process-wide,
+    # so it is set once around all the workers
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PaddingWarning)
+        if workers <= 1:
+            return [one(name) for name in names]
+        with ThreadPoolExecutor(workers, thread_name_prefix="stt-eval") as pool:
+            return list(pool.map(one, names))
 
 
 def _timing_notes(found: dict[str, TrackerResults]) -> list[str]:
