@@ -645,6 +645,7 @@ def test_lasot_tables_come_back_from_the_cache_until_a_file_changes(
         raise AssertionError(f"{path} parsed again")
 
     monkeypatch.setattr(benchmarks, "_boxes", no_parse)
+    monkeypatch.setattr(benchmarks, "_plain_ground_truth", no_parse)  # the batch reader
     again = load_lasot(tmp_path / "L")  # every array from the cache
     for a, b in zip(first, again, strict=True):
         np.testing.assert_array_equal(a.ground_truth, b.ground_truth)
@@ -662,5 +663,6 @@ def test_lasot_tables_come_back_from_the_cache_until_a_file_changes(
     np.testing.assert_array_equal(load_lasot(tmp_path / "L")[name].ground_truth, edited)
     monkeypatch.setenv("STT_BENCH_EVAL_CACHE", "off")  # the one switch turns it off too
     monkeypatch.setattr(benchmarks, "_boxes", no_parse)
+    monkeypatch.setattr(benchmarks, "_plain_ground_truth", no_parse)
     with pytest.raises(AssertionError, match="parsed again"):
         load_lasot(tmp_path / "L")

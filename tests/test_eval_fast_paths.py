@@ -133,7 +133,7 @@ def test_a_batch_of_result_files_reads_as_each_file_alone(tmp_path: Path) -> Non
     paths[7].write_text(paths[7].read_text().rstrip("\n"))
     paths[8].write_text("\n\n")
     boxes = parser.plain_boxes(paths)
-    assert all(b is not None for i, b in enumerate(boxes) if i not in (1, 2, 3, 4))
+    assert [i for i, b in enumerate(boxes) if b is None] == [1, 2, 3, 4, 5, 8]
     assert sum(len(b) for b in boxes if b is not None) >= PLAIN_MIN_BYTES // 40
 
     def batched(path: Path) -> np.ndarray:

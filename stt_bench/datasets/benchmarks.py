@@ -35,6 +35,7 @@ from stt_bench.datasets.fileio import (
     read_number_table,
     read_text,
 )
+from stt_bench.datasets.numbers import plain_tables
 from stt_bench.datasets.table_cache import TableCache
 
 __all__ = ["GOT10K_SERVER", "LAYOUT_LOADERS", "TRACKINGNET_SERVER", "load_dtb70",
@@ -69,11 +70,29 @@ _RANGE = replace(GROUND_TRUTH, hint="expected first,last frame numbers", columns
 
 def _boxes(path: Path) -> np.ndarray:
     """An ``x, y, w, h`` file as N x 4 float64 (NaN rows kept)."""
-    rows = read_number_table(path)
+    return _box_rows(path, read_number_table(path))
+
+
+def _box_rows(path: Path, rows: np.ndarray | list[list[float]]) -> np.ndarray:
+    """The table read from ``path`` as N x 4 boxes (an empty one is an error)."""
     out = np.asarray(rows, dtype=np.float64).reshape(-1, 4)
     if not len(out):
         raise DatasetError(f"{path}: empty ground truth; expected one x, y, w, h line per frame")
     return out
+
+
+def _plain_ground_truth(paths: list[Path]) -> dict[Path, np.ndarray]:
+    """The tables of the plain ground-truth files among ``paths`` (commas, digits, no NaN:
+    LaSOT's), read in one pandas call: 280 files one by one cost more in pandas' fixed cost
+    than in parsing. Each is what :func:`read_number_table` gives it; the others are not in
+    the result and are read one by one, where a fault is named."""
+    texts: list[bytes | None] = []
+    for path in paths:
+        try:
+            texts.append(path.read_bytes())
+        except OSError:
+            texts.append(None)
+    return {p: t for p, t in zip(paths, plain_tables(texts), strict=True) if t is not None}
 
 
 def _flags(path: Path, n: int) -> np.ndarray:
@@ -240,9 +259,10 @@ def _lasot_files(folder: Path) -> list[Path]:
     return [folder / "groundtruth.txt", *(p for p in flags if p.is_file())]
 
 
-def _lasot_sequence(name: str, folder: Path, cache: TableCache) -> Sequence:
+def _lasot_sequence(name: str, folder: Path, cache: TableCache,
+                    read: dict[Path, np.ndarray]) -> Sequence:
     gt = folder / "groundtruth.txt"
-    boxes = cache.get(gt, _boxes)
+    boxes = cache.get(gt, lambda p: _box_rows(p, read[p]) if p in read else _boxes(p))
     # no img/ at all: annotations only (LaSOT's toolkit layout), scored but not run
     frames = _frames_for(folder / "img", len(boxes), gt, exact=True) \
         if (folder / "img").is_dir() else []
@@ -287,7 +307,9 @@ def load_lasot(root: Path | None, *, name: str = "lasot", subset: str = "test",
         names = sorted(found)
     # 700,000 rows for the test set: parsed once, then read back while no file changes
     cache = TableCache("lasot", [f for s in names for f in _lasot_files(found[s])])
-    seqs = [_lasot_sequence(s, found[s], cache) for s in names]
+    read = {} if cache.hit else _plain_ground_truth(
+        [found[s] / "groundtruth.txt" for s in names])
+    seqs = [_lasot_sequence(s, found[s], cache, read) for s in names]
     cache.save()
     ds = _finish(root, name, seqs, threshold=precision_threshold, attributes=attributes,
                  attribute_names={"FOC": "Full Occlusion", "OV": "Out-of-View"},

@@ -30,7 +30,7 @@ from typing import Literal
 import numpy as np
 
 __all__ = ["PLAIN_MIN_BYTES", "TableFormat", "content_lines", "exact_table", "fast_table",
-           "is_plain", "may_hold_empty_token", "parse_table", "plain_matrix"]
+           "is_plain", "may_hold_empty_token", "parse_table", "plain_matrix", "plain_tables"]
 
 
 # One comma (with any blanks around it) or a run of blanks: the separators of every format.
@@ -80,6 +80,38 @@ def plain_matrix(data: bytes, rows: int) -> np.ndarray | None:
     if values.ndim != 2 or values.shape[0] != rows or np.isnan(values).any():
         return None
     return values
+
+
+def plain_tables(texts: list[bytes | None]) -> list[np.ndarray | None]:
+    """Each plain, non-blank file text of ``texts`` as the matrix its own reading gives
+    (:func:`fast_table` of its lines), all in one :func:`plain_matrix` call: pandas' fixed
+    cost per call is more than a LaSOT-size file's parse. None for every other text (None,
+    blank, not plain) and for all of them when the plain ones together are under
+    :data:`PLAIN_MIN_BYTES` (pandas is not imported for that) or pandas does not read them
+    whole (a short line somewhere, another column count); those go the per-file way."""
+    out: list[np.ndarray | None] = [None] * len(texts)
+    parts: list[bytes | memoryview] = []
+    rows: list[int] = []
+    batch: list[int] = []
+    size = 0
+    for i, data in enumerate(texts):
+        if data is None:
+            continue
+        end = len(data)
+        while end and data[end - 1] == 10:  # blank lines at the end are dropped, as
+            end -= 1                       # content_lines does
+        if end and is_plain(data):
+            parts += [memoryview(data)[:end], b"\n"]
+            rows.append(data.count(b"\n", 0, end) + 1)
+            batch.append(i)
+            size += end
+    if size < PLAIN_MIN_BYTES:
+        return out
+    values = plain_matrix(b"".join(parts), sum(rows))
+    if values is not None:
+        for i, table in zip(batch, np.split(values, np.cumsum(rows)[:-1]), strict=True):
+            out[i] = table
+    return out
 
 
 def may_hold_empty_token(text: str) -> bool:

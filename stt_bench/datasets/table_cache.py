@@ -82,6 +82,11 @@ class TableCache:
         self._hit = out
         os.utime(path)  # recently used: kept by the eviction
 
+    @property
+    def hit(self) -> bool:
+        """Whether an earlier load's arrays were found (nothing is parsed then)."""
+        return bool(self._hit)
+
     def get(self, path: Path, parse: Callable[[Path], np.ndarray]) -> np.ndarray:
         """``path``'s array: the stored one, or ``parse(path)`` (kept for :meth:`save`)."""
         hit = self._hit.get(str(path))

@@ -12,13 +12,11 @@ from pathlib import Path
 import numpy as np
 
 from stt_bench.datasets.numbers import (
-    PLAIN_MIN_BYTES,
     TableFormat,
     content_lines,
     exact_table,
     fast_table,
-    is_plain,
-    plain_matrix,
+    plain_tables,
 )
 from stt_bench.errors import ResultFileError
 
@@ -77,39 +75,20 @@ def read_boxes(path: Path) -> np.ndarray:
 
 def plain_boxes(paths: list[Path]) -> list[np.ndarray | None]:
     """The boxes of the plain result files among ``paths`` (digits, '.', '-', commas and line
-    feeds only: what got10k, pysot and our trackers write), all parsed in one call of pandas'
-    C reader, which costs less than its fixed cost per file; None for every other file and
-    whenever the batch is not read whole, and those go through :func:`read_boxes` (as fast as
-    before, and the one to name a file and line). Each array is what read_boxes gives."""
-    out: list[np.ndarray | None] = [None] * len(paths)
-    parts: list[bytes | memoryview] = []
-    rows: list[int] = []
-    batch: list[int] = []
-    size = 0
-    for i, path in enumerate(paths):
+    feeds only: what got10k, pysot and our trackers write), parsed in one call of pandas' C
+    reader (:func:`stt_bench.datasets.numbers.plain_tables`); None for every other file and
+    whenever the batch is not read whole: those go through :func:`read_boxes`, the one to
+    name a file and line. Each array is what read_boxes gives."""
+    texts: list[bytes | None] = []
+    for path in paths:
         try:
-            data = Path(path).read_bytes()
+            texts.append(Path(path).read_bytes())
         except OSError:
-            continue  # read_boxes names the file
-        end = len(data)
-        while end and data[end - 1] == 10:  # blank lines at the end are dropped, as
-            end -= 1                       # content_lines does
-        if not end:
-            out[i] = np.empty((0, 4))
-        elif is_plain(data):
-            parts += [memoryview(data)[:end], b"\n"]
-            rows.append(data.count(b"\n", 0, end) + 1)
-            batch.append(i)
-            size += end
-    if size < PLAIN_MIN_BYTES:  # a few small files: numpy's reader, pandas not imported
+            texts.append(None)  # read_boxes names the file
+    tables = plain_tables(texts)
+    if any(t is not None and t.shape[1] != 4 for t in tables):
         return [None] * len(paths)
-    values = plain_matrix(b"".join(parts), sum(rows))
-    if values is None or values.shape[1] != 4:
-        chosen = set(batch)
-        return [None if i in chosen else o for i, o in enumerate(out)]
-    for i, boxes in zip(batch, np.split(values, np.cumsum(rows)[:-1]), strict=True):
-        out[i] = boxes
-    return out
+    return tables
 
 
 def exact_times(path: Path) -> np.ndarray:
