@@ -181,6 +181,10 @@ def _session(path: Path, threads: int) -> Any:
             opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
             sess = ort.InferenceSession(str(path), sess_options=opts,
                                         providers=["CPUExecutionProvider"])
+            # a session's first run sets up its thread pool and memory arena (~2x a call
+            # measured); a tiny one here keeps that off the tracker's first frame
+            channels = sess.get_inputs()[0].shape[1]
+            sess.run(None, {"x": np.zeros((1, int(channels), 32, 32), dtype=np.float32)})
             _sessions[key] = sess
     return sess
 

@@ -40,9 +40,9 @@ class SiamFCParams:
     channels_last: bool = True
     #: what runs the frozen backbone: ``torch``, ``onnxruntime`` (its ONNX export, cached on
     #: disk; needs the ``onnx`` extra) or ``auto`` (onnxruntime when installed). The head and
-    #: the correlation stay in torch. ONNX Runtime is 2-5x faster on CPU
-    #: (benchmarks/bench_backbone_runtime.py) with features equal to ~2e-6 of their scale,
-    #: but not bit-equal to torch's, so the default keeps today's boxes
+    #: the correlation stay in torch. 1080p on a shared 2-core machine: 7.5 -> 12.0 FPS at
+    #: one thread, 1.9 -> 6.6 at two (docs/trackers.md); features equal to ~2e-6 of their
+    #: scale but not bit-equal to torch's, so the default keeps today's boxes
     backbone_runtime: str = "torch"
 
     # --- tracking (the authors' SiamFC-3s values) ------------------------------------------
