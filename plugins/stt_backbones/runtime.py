@@ -193,8 +193,10 @@ def frozen_runner(module: nn.Module, runtime: str = "torch", *, channels_last: b
                   name: str = "backbone") -> Callable[[torch.Tensor], torch.Tensor]:
     """A callable running the frozen ``module`` on float32 NCHW tensors, under no_grad.
 
-    ``torch``: the module itself (in channels_last memory format if asked; the output is then
-    made NCHW-contiguous). ``onnxruntime``: its ONNX export (cached on disk, see the module
+    ``torch``: the module itself (in channels_last memory format if asked, converted in place
+    as ``nn.Module.to`` does, so pass a module kept for that format; the output is made
+    NCHW-contiguous). ``channels_last`` does not matter to onnxruntime (one file for both).
+    ``onnxruntime``: its ONNX export (cached on disk, see the module
     docstring) in an onnxruntime session with torch's current thread count; raises
     :class:`RuntimeUnavailable` when onnxruntime is not installed. ``auto``: onnxruntime when
     importable, else torch. The module must not change after this call (its weights key the
