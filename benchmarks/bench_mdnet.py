@@ -114,8 +114,9 @@ def parse_variants(profiles: str, variants: list[str]) -> list[tuple[str, str, d
     for v in variants:
         label, _, rest = v.partition("=")
         prof, _, sets = rest.partition(":")
-        if not label or prof not in ("fast", "faithful"):
-            raise SystemExit(f"--variant {v!r}: expected LABEL=fast|faithful[:key=value,...]")
+        if not label or prof not in ("fast", "faithful", "realtime"):
+            raise SystemExit(f"--variant {v!r}: expected "
+                             "LABEL=fast|faithful|realtime[:key=value,...]")
         out.append((label, prof, dict(kv.split("=", 1) for kv in sets.split(",") if kv)))
     return out
 
