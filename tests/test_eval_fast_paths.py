@@ -18,7 +18,12 @@ import numpy as np
 import pytest
 
 from stt_bench.datasets.base import Dataset, Sequence
-from stt_bench.datasets.numbers import PLAIN_MIN_BYTES, is_plain, plain_matrix
+from stt_bench.datasets.numbers import (
+    PLAIN_MIN_BYTES,
+    is_plain,
+    pandas_rounds_long_numbers,
+    plain_matrix,
+)
 from stt_bench.errors import ResultFileError
 from stt_bench.evaluation import DatasetIndex, evaluate, evaluate_tracker
 from stt_bench.evaluation.metrics import OP_THRESHOLDS, _Bins
@@ -73,11 +78,29 @@ def test_numbers_of_up_to_15_characters_read_exactly_and_longer_ones_are_not_pla
     got = plain_matrix(data, len(lines))
     want = np.array([[float(t) for t in line.split(",")] for line in lines])
     assert got is not None and got.tobytes() == want.tobytes()
-    assert not is_plain(b"1,2,3,1234567890123456\n")  # 16 digits: numpy's reader
-    assert not is_plain(b"1,2,3,0.123456789012345\n")  # 15 digits and a point
+    # 16 digits, or 15 and a point: numpy's reader, unless this pandas rounds them all right
+    for long in (b"1,2,3,1234567890123456\n", b"1,2,3,0.123456789012345\n"):
+        assert is_plain(long) == pandas_rounds_long_numbers()
     for other in (b"1,2,3,nan\n", b"1 2 3 4\n", b"1,2,3,4\r\n", b"1,2,3,1e5\n",
                   b"1,2,3,+4\n", b"1\t2\t3\t4\n"):
         assert not is_plain(other)
+
+
+def test_long_numbers_are_plain_only_where_pandas_reads_them_as_float_does(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The probe's verdict holds on other long numbers than its own, and without it the
+    digits are scanned for a run of 16."""
+    import stt_bench.datasets.numbers as numbers
+
+    rng = np.random.default_rng(21)
+    tokens = ["".join(map(str, rng.integers(0, 10, 19))) for _ in range(3000)]
+    tokens = [f"{t[:3]}.{t[3:]}" for t in tokens] + ["1.700000000000000177635684"]
+    data = "".join(f"1,{t}\n" for t in tokens).encode()
+    if pandas_rounds_long_numbers():
+        got = plain_matrix(data, len(tokens))
+        assert got is not None and got[:, 1].tolist() == [float(t) for t in tokens]
+    monkeypatch.setattr(numbers, "_rounds_long", False)
+    assert not is_plain(data) and is_plain(b"1,123456789012345\n")
 
 
 @pytest.mark.parametrize("text", [

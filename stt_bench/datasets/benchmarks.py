@@ -35,7 +35,7 @@ from stt_bench.datasets.fileio import (
     read_number_table,
     read_text,
 )
-from stt_bench.datasets.numbers import plain_tables
+from stt_bench.datasets.numbers import plain_files
 from stt_bench.datasets.table_cache import TableCache
 
 __all__ = ["GOT10K_SERVER", "LAYOUT_LOADERS", "TRACKINGNET_SERVER", "load_dtb70",
@@ -86,13 +86,7 @@ def _plain_ground_truth(paths: list[Path]) -> dict[Path, np.ndarray]:
     LaSOT's), read in one pandas call: 280 files one by one cost more in pandas' fixed cost
     than in parsing. Each is what :func:`read_number_table` gives it; the others are not in
     the result and are read one by one, where a fault is named."""
-    texts: list[bytes | None] = []
-    for path in paths:
-        try:
-            texts.append(path.read_bytes())
-        except OSError:
-            texts.append(None)
-    return {p: t for p, t in zip(paths, plain_tables(texts), strict=True) if t is not None}
+    return {p: t for p, t in zip(paths, plain_files(paths), strict=True) if t is not None}
 
 
 def _flags(path: Path, n: int) -> np.ndarray:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import io
 import math
+import os
 import re
 import warnings
 from collections.abc import Callable
@@ -30,7 +31,8 @@ from typing import Literal
 import numpy as np
 
 __all__ = ["PLAIN_MIN_BYTES", "TableFormat", "content_lines", "exact_table", "fast_table",
-           "is_plain", "may_hold_empty_token", "parse_table", "plain_matrix", "plain_tables"]
+           "is_plain", "may_hold_empty_token", "pandas_rounds_long_numbers", "parse_table",
+           "plain_files", "plain_matrix"]
 
 
 # One comma (with any blanks around it) or a run of blanks: the separators of every format.
@@ -47,20 +49,44 @@ _NOTHING = "(nothing between two separators)"
 # reading is one correctly rounded division: the integer of the digits by a power of ten).
 _PLAIN_CLASSES = bytes(ord("d") if chr(c) in "0123456789." else c if chr(c) in ",-\n"
                        else ord("?") for c in range(256))
+_PLAIN_BYTES = b"0123456789.,-\n"
 _TOO_LONG = b"d" * 16
 #: Texts shorter than this go to numpy's reader: pandas' fixed cost per call (~0.5 ms, and
 #: ~0.3 s to import it once) is more than it saves on a few hundred rows.
 PLAIN_MIN_BYTES = 16_384
+_rounds_long: bool | None = None
 
 
-def is_plain(data: bytes) -> bool:
-    """Whether ``data`` holds only digits, '.', '-', ',' and line feeds, with no number of
-    more than 15 digits: text that :func:`plain_matrix` reads exactly as ``float`` would."""
-    classes = data.translate(_PLAIN_CLASSES)
-    return b"?" not in classes and _TOO_LONG not in classes
+def pandas_rounds_long_numbers() -> bool:
+    """Whether this pandas reads numbers of any length as ``float`` does (its parser is
+    fast_float since pandas 3.1; the one before rounds about one in ten mantissas of 17 and
+    more digits one unit off). Probed once, on 2,000 such numbers, so a plain text needs no
+    scan for long numbers where it holds."""
+    global _rounds_long
+    if _rounds_long is None:
+        rng = np.random.default_rng(20)
+        tokens = []
+        for _ in range(2000):
+            digits = "".join(map(str, rng.integers(0, 10, int(rng.integers(16, 26)))))
+            cut = int(rng.integers(1, len(digits)))
+            tokens.append(f"{digits[:cut]}.{digits[cut:]}")
+        data = "".join(f"{t},1\n" for t in tokens).encode()
+        got = plain_matrix(data, len(tokens))
+        _rounds_long = got is not None and got[:, 0].tolist() == [float(t) for t in tokens]
+    return _rounds_long
 
 
-def plain_matrix(data: bytes, rows: int) -> np.ndarray | None:
+def is_plain(data: bytes | bytearray) -> bool:
+    """Whether ``data`` holds only digits, '.', '-', ',' and line feeds, and (unless
+    :func:`pandas_rounds_long_numbers`) no number of more than 15 digits: text that
+    :func:`plain_matrix` reads exactly as ``float`` would. The first test deletes every
+    allowed byte (the fastest scan); the second maps the digits to find a long run."""
+    if data.translate(None, _PLAIN_BYTES):
+        return False
+    return pandas_rounds_long_numbers() or _TOO_LONG not in data.translate(_PLAIN_CLASSES)
+
+
+def plain_matrix(data: bytes | bytearray, rows: int) -> np.ndarray | None:
     """``rows`` comma-separated lines of plain text (:func:`is_plain`; each line ended by a
     line feed) as a float64 matrix by pandas' C reader, or None where it does not read them
     as exactly that many full lines of numbers (then the slower readers judge the text).
@@ -82,34 +108,70 @@ def plain_matrix(data: bytes, rows: int) -> np.ndarray | None:
     return values
 
 
-def plain_tables(texts: list[bytes | None]) -> list[np.ndarray | None]:
-    """Each plain, non-blank file text of ``texts`` as the matrix its own reading gives
+def _read_joined(paths: list[Path]) -> tuple[bytearray, list[tuple[int, int, int]]] | None:
+    """Every file read into one buffer, each ended by one line feed (its blank lines at the
+    end dropped, as :func:`content_lines` drops them) and (index, start, end) of each file
+    there that holds a line; None when all of them are under :data:`PLAIN_MIN_BYTES`. A file
+    that cannot be read, or changes size while read, is left out (the per-file way says)."""
+    sizes = []
+    for path in paths:
+        try:
+            sizes.append(os.stat(path).st_size)
+        except OSError:
+            sizes.append(0)
+    if sum(sizes) < PLAIN_MIN_BYTES:
+        return None
+    buf = bytearray(sum(sizes) + len(paths))
+    spans: list[tuple[int, int, int]] = []
+    pos = 0
+    with memoryview(buf) as view:
+        for i, (path, size) in enumerate(zip(paths, sizes, strict=True)):
+            if not size:
+                continue
+            try:
+                with open(path, "rb") as fh:
+                    if fh.readinto(view[pos:pos + size]) != size or fh.read(1):
+                        continue
+            except OSError:
+                continue
+            end = pos + size
+            while end > pos and buf[end - 1] == 10:
+                end -= 1
+            if end > pos:
+                buf[end] = 10
+                spans.append((i, pos, end + 1))
+                pos = end + 1
+    del buf[pos:]
+    return buf, spans
+
+
+def plain_files(paths: list[Path]) -> list[np.ndarray | None]:
+    """Each plain file of ``paths`` that holds a line as the matrix its own reading gives
     (:func:`fast_table` of its lines), all in one :func:`plain_matrix` call: pandas' fixed
-    cost per call is more than a LaSOT-size file's parse. None for every other text (None,
-    blank, not plain) and for all of them when the plain ones together are under
-    :data:`PLAIN_MIN_BYTES` (pandas is not imported for that) or pandas does not read them
-    whole (a short line somewhere, another column count); those go the per-file way."""
-    out: list[np.ndarray | None] = [None] * len(texts)
-    parts: list[bytes | memoryview] = []
-    rows: list[int] = []
-    batch: list[int] = []
-    size = 0
-    for i, data in enumerate(texts):
-        if data is None:
-            continue
-        end = len(data)
-        while end and data[end - 1] == 10:  # blank lines at the end are dropped, as
-            end -= 1                       # content_lines does
-        if end and is_plain(data):
-            parts += [memoryview(data)[:end], b"\n"]
-            rows.append(data.count(b"\n", 0, end) + 1)
-            batch.append(i)
-            size += end
-    if size < PLAIN_MIN_BYTES:
+    cost per call is more than a LaSOT-size file's parse. None for every other file (not
+    plain, blank, unreadable) and for all of them when they are under
+    :data:`PLAIN_MIN_BYTES` together (pandas is not imported for that) or pandas does not
+    read the plain ones whole (a short line somewhere, another column count): those go the
+    per-file way, which names a fault."""
+    out: list[np.ndarray | None] = [None] * len(paths)
+    joined = _read_joined(paths)
+    if joined is None:
         return out
-    values = plain_matrix(b"".join(parts), sum(rows))
+    buf, spans = joined
+    if not is_plain(buf):  # the files one by one, the plain ones joined again
+        kept = [(i, buf[a:b]) for i, a, b in spans]
+        kept = [(i, piece) for i, piece in kept if is_plain(piece)]
+        buf = bytearray().join(piece for _, piece in kept)
+        ends = np.cumsum([len(piece) for _, piece in kept]).tolist()
+        spans = [(i, end - len(piece), end)
+                 for (i, piece), end in zip(kept, ends, strict=True)]
+    if sum(b - a for _, a, b in spans) < PLAIN_MIN_BYTES:
+        return out
+    rows = [buf.count(b"\n", a, b) for _, a, b in spans]
+    values = plain_matrix(buf, sum(rows))
     if values is not None:
-        for i, table in zip(batch, np.split(values, np.cumsum(rows)[:-1]), strict=True):
+        for (i, _, _), table in zip(spans, np.split(values, np.cumsum(rows)[:-1]),
+                                    strict=True):
             out[i] = table
     return out
 

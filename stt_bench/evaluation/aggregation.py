@@ -467,7 +467,7 @@ def _sequence_curves(index: DatasetIndex, tname: str, segments: _Segments,
     pred = np.empty(gt.shape, order="F")
     np.concatenate(segments.preds, out=pred)
     invalid_boxes = _own_invalid(pred, gtp, segments.own_rows)
-    prepared = prepare_boxes(pred, gt, p, starts=gtp.starts, label=tname)
+    prepared = prepare_boxes(pred, gt, p, starts=gtp.starts, label=tname, copy=False)
     iou, cle, ncle = frame_errors(prepared, gt, p)
     for mask in (gtp.miss, drop):
         iou, cle, ncle = as_misses(mask, iou, cle, ncle)

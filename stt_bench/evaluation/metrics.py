@@ -36,14 +36,16 @@ def _forward_fill(boxes: np.ndarray, keep: np.ndarray) -> np.ndarray:
 
 
 def prepare_boxes(pred: np.ndarray, gt: np.ndarray, preset: str | Preset = "otb",
-                  starts: np.ndarray | None = None, label: str = "result") -> np.ndarray:
+                  starts: np.ndarray | None = None, label: str = "result", *,
+                  copy: bool = True) -> np.ndarray:
     """The predictions as the preset scores them: frame 1 forced, bad rows repaired.
 
     ``pred`` and ``gt`` are N x 4 (already the same length); ``starts`` marks the first row of
-    each sequence when several are concatenated (default: row 0 only).
+    each sequence when several are concatenated (default: row 0 only). ``copy=False``: a
+    float64 ``pred`` may be changed in place (the caller's own buffer).
     """
     p = preset_named(preset)
-    pred = np.array(pred, dtype=np.float64, copy=True).reshape(-1, 4)
+    pred = np.array(pred, dtype=np.float64, copy=True if copy else None).reshape(-1, 4)
     gt = np.asarray(gt, dtype=np.float64).reshape(-1, 4)
     if starts is None:
         starts = np.zeros(1, dtype=np.intp)

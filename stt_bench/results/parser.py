@@ -16,7 +16,7 @@ from stt_bench.datasets.numbers import (
     content_lines,
     exact_table,
     fast_table,
-    plain_tables,
+    plain_files,
 )
 from stt_bench.errors import ResultFileError
 
@@ -76,16 +76,10 @@ def read_boxes(path: Path) -> np.ndarray:
 def plain_boxes(paths: list[Path]) -> list[np.ndarray | None]:
     """The boxes of the plain result files among ``paths`` (digits, '.', '-', commas and line
     feeds only: what got10k, pysot and our trackers write), parsed in one call of pandas' C
-    reader (:func:`stt_bench.datasets.numbers.plain_tables`); None for every other file and
+    reader (:func:`stt_bench.datasets.numbers.plain_files`); None for every other file and
     whenever the batch is not read whole: those go through :func:`read_boxes`, the one to
     name a file and line. Each array is what read_boxes gives."""
-    texts: list[bytes | None] = []
-    for path in paths:
-        try:
-            texts.append(Path(path).read_bytes())
-        except OSError:
-            texts.append(None)  # read_boxes names the file
-    tables = plain_tables(texts)
+    tables = plain_files(paths)
     if any(t is not None and t.shape[1] != 4 for t in tables):
         return [None] * len(paths)
     return tables
