@@ -30,7 +30,11 @@ text), result files in got10k's layout, then in fresh processes: ``stt-bench rep
 second report: cache hits), and got10k's LaSOT report of the same files (its ExperimentOTB
 on its LaSOT class, plotting off). Only ``--distinct`` trackers' files (default 5) are
 generated; the others are copies of them (the reports read every file all the same), which
-keeps the generation short.
+keeps the generation short. ``--keep DIR`` keeps the tree, ``--reuse DIR`` times a kept one
+again, ``--baseline CHECKOUT`` also times the stt-bench of another checkout (e.g. ``git
+worktree add /tmp/base <commit>``) on the same files in the same run, cold then second
+report, before this one, and ``--no-got10k`` skips got10k's report. Each line gives the load
+average when it ran: the machine is shared, so a figure under load is an upper bound.
 """
 
 from __future__ import annotations
@@ -133,6 +137,10 @@ def main() -> None:
     ap.add_argument("--distinct", type=int, default=5,
                     help="--lasot: trackers whose files are generated; the rest are copies")
     ap.add_argument("--keep", metavar="DIR", help="--lasot: generate into DIR and keep it")
+    ap.add_argument("--reuse", metavar="DIR", help="--lasot: time the tree --keep left in DIR")
+    ap.add_argument("--baseline", metavar="CHECKOUT",
+                    help="--lasot: also time the stt-bench of this checkout, same files")
+    ap.add_argument("--no-got10k", action="store_true", help="--lasot: skip got10k's report")
     args = ap.parse_args()
     if args.lasot:
         lasot_scale(args)
@@ -276,41 +284,71 @@ def write_lasot(data: Path, results: Path, n_trk: int, mean_frames: int, distinc
     return rows
 
 
+def _timed_reports(label: str, cmd: list[str], env: dict[str, str], cache: Path,
+                   cwd: str | None = None) -> tuple[list[float], str]:
+    """A cold report (empty cache) and a second one, each a fresh process (run in ``cwd``:
+    ``python -m`` imports from there first); their times and the second's output."""
+    import shutil
+
+    shutil.rmtree(cache, ignore_errors=True)
+    timings = []
+    for what in ("cold (empty cache: every file read and scored)",
+                 "second report, fresh process (cache hits)"):
+        t0 = time.perf_counter()
+        done = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env,
+                              cwd=cwd)
+        timings.append(time.perf_counter() - t0)
+        print(f"{label} report --dataset lasot, {what}: {timings[-1]:8.2f} s "
+              f"(load {os.getloadavg()[0]:.1f})")
+    return timings, done.stdout
+
+
 def lasot_scale(args: argparse.Namespace) -> None:
     """The LaSOT-scale report timings (see the module docstring)."""
     import json
 
-    base = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="lasot-bench-"))
+    base = Path(args.reuse or args.keep or tempfile.mkdtemp(prefix="lasot-bench-"))
     data, results = base / "LaSOT", base / "results" / "LaSOT"
-    t0 = time.perf_counter()
-    rows = write_lasot(data, results, args.trackers, args.frames, args.distinct)
-    print(f"LaSOT layout: 280 test sequences x {args.trackers} trackers = {rows} result rows "
-          f"(generated in {time.perf_counter() - t0:.0f} s; cpu count {os.cpu_count()}, "
-          f"load {os.getloadavg()[0]:.1f})")
+    if args.reuse:
+        rows = sum(f.read_bytes().count(b"\n") for f in results.rglob("*.txt"))
+        n_trk = len([d for d in results.iterdir() if d.is_dir()])
+        print(f"LaSOT layout (kept in {base}): 280 test sequences x {n_trk} trackers = "
+              f"{rows} result rows (cpu count {os.cpu_count()})")
+    else:
+        t0 = time.perf_counter()
+        rows = write_lasot(data, results, args.trackers, args.frames, args.distinct)
+        print(f"LaSOT layout: 280 test sequences x {args.trackers} trackers = {rows} result "
+              f"rows (generated in {time.perf_counter() - t0:.0f} s; cpu count "
+              f"{os.cpu_count()}, load {os.getloadavg()[0]:.1f})")
+        time.sleep(2.1)  # files younger than 2 s are never cached (racy timestamps)
     env = {**os.environ, "STT_BENCH_CACHE": str(base / "cache")}
-    time.sleep(2.1)  # files younger than 2 s are never cached (racy timestamps)
     cmd = [sys.executable, "-m", "stt_bench", "report", "--dataset", "lasot", "--root",
            str(data), "--results", str(base / "results"), "--preset", "got10k", "--format",
            "json", "--no-plots"]
-    timings = []
-    for label in ("cold (empty cache: every file read and scored)",
-                  "second report, fresh process (cache hits)"):
+    if args.baseline:
+        checkout = str(Path(args.baseline).resolve())
+        old, old_out = _timed_reports(f"baseline ({args.baseline})", cmd,
+                                      {**env, "PYTHONPATH": checkout}, base / "cache",
+                                      cwd=checkout)
+    timings, out = _timed_reports("stt-bench", cmd, env, base / "cache")
+    ours = {t: v["success_auc"] for t, v in json.loads(out)["trackers"].items()}
+    if args.baseline:
+        same = json.loads(old_out) == json.loads(out)
+        print(f"baseline / this: {old[0] / timings[0]:.1f}x cold, {old[1] / timings[1]:.1f}x "
+              f"second report; identical report JSON: {same}")
+    if not args.no_got10k:
         t0 = time.perf_counter()
-        done = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env)
-        timings.append(time.perf_counter() - t0)
-        print(f"stt-bench report --dataset lasot, {label}: {timings[-1]:8.2f} s")
-    ours = {t: v["success_auc"] for t, v in json.loads(done.stdout)["trackers"].items()}
-    t0 = time.perf_counter()
-    done = subprocess.run([sys.executable, "-c", GOT10K_LASOT_PROCESS, str(data),
-                           str(results)], check=True, capture_output=True, text=True)
-    t_g = time.perf_counter() - t0
-    theirs = json.loads(done.stdout.strip().splitlines()[-1])
-    print(f"got10k LaSOT report (ExperimentOTB on its LaSOT class), fresh process: "
-          f"{t_g:8.2f} s")
-    diff = max(abs(ours[t] - theirs[t]) for t in theirs)
-    print(f"ratio got10k / stt-bench: {t_g / timings[0]:.1f}x cold, {t_g / timings[1]:.1f}x "
-          f"second report; max |AUC(got10k preset) - AUC(got10k)| = {diff:.2e}")
-    if not args.keep:
+        done = subprocess.run([sys.executable, "-c", GOT10K_LASOT_PROCESS, str(data),
+                               str(results)], check=True, capture_output=True, text=True)
+        t_g = time.perf_counter() - t0
+        theirs = json.loads(done.stdout.strip().splitlines()[-1])
+        print(f"got10k LaSOT report (ExperimentOTB on its LaSOT class), fresh process: "
+              f"{t_g:8.2f} s (load {os.getloadavg()[0]:.1f})")
+        diff = max(abs(ours[t] - theirs[t]) for t in theirs)
+        print(f"ratio got10k / stt-bench: {t_g / timings[0]:.1f}x cold, "
+              f"{t_g / timings[1]:.1f}x second report; max |AUC(got10k preset) - AUC(got10k)|"
+              f" = {diff:.2e}")
+    if not (args.keep or args.reuse):
         import shutil
 
         shutil.rmtree(base)
