@@ -18,7 +18,7 @@ from tests.test_mdnet_tracking import _sequence
 def _params(**changes: object) -> OursParams:
     base = OursParams(weights="random", maxiter_init=12, lr_init=1e-3, n_neg_init=800,
                       n_bbreg=100, n_replicates=4, maxiter_update=4, long_interval=4,
-                      online_update="deferred", init_deferred_iters=8, update_delay=3)
+                      online_update="deferred", init_deferred_iters=4, update_delay=3)
     return dataclasses.replace(base, **changes)
 
 
@@ -116,3 +116,16 @@ def test_inline_default_is_unchanged() -> None:
 def test_bad_settings_say_what_is_allowed(change: dict[str, object]) -> None:
     with pytest.raises(ValueError, match=next(iter(change))):
         OursParams(**change)  # type: ignore[arg-type]
+
+
+def test_a_longer_job_lands_proportionally_later() -> None:
+    """The first frame's rest of 8 iterations against maxiter_update = 4: 2 x update_delay."""
+    frames, gt = _sequence(n=8)
+    tracker = MDNetTracker(_params(init_deferred_iters=8, long_interval=100), seed=0)
+    tracker.init(frames[0], gt[0])
+    landed = []
+    for k in range(1, 8):
+        tracker.update(frames[k])
+        landed.append(tracker.weights_frame)
+    tracker.close()
+    assert landed == [0, 0, 0, 0, 0, 6, 6]

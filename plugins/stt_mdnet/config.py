@@ -76,9 +76,12 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: ``realtime`` = fast, with fine-tuning off the frame path (docs/live.md, "latency budget"):
 #: updates train in a background thread and land update_delay frames later, the first frame
 #: trains part of its iterations inline and the rest in the background, and the frozen
-#: backbone runs in ONNX Runtime where it is installed (torch otherwise)
+#: backbone runs in ONNX Runtime where it is installed (torch otherwise). It ranks the hard
+#: negatives in bf16 only where the CPU computes bf16 natively: emulated, the ranking pass is
+#: ~7x slower than fp32 (256 x 864 rows, 1 thread: 78 ms against 11 ms on an AVX-512 CPU
+#: without AVX512-BF16), which made each 15-iteration update cost over a second
 PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=35,
-                            backbone_runtime="auto")
+                            backbone_runtime="auto", mine_bf16="cpu")
 
 
 def cpu_has_bf16() -> bool:
@@ -232,7 +235,9 @@ class MDNetParams:
     #: background thread on a snapshot of the sample memory, landing update_delay frames later
     online_update: Literal["inline", "deferred"] | None = None
     #: frames between a deferred update's trigger and the frame its weights are used from
-    #: (the job is joined there if it is late, so the boxes never depend on the clock)
+    #: (the job is joined there if it is late, so the boxes never depend on the clock); a job
+    #: of other than maxiter_update iterations (the first frame's rest) lands after
+    #: ceil(update_delay * iterations / maxiter_update) frames
     update_delay: int = 5
     #: with deferred updates, this many of the first frame's maxiter_init iterations run in
     #: the background (landing at frame update_delay) instead of inside init

@@ -12,6 +12,7 @@ frame number, never by clock, keeps the boxes identical on every rerun and machi
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections import deque
@@ -358,7 +359,8 @@ class MDNetTracker(Tracker):
     def _defer(self, kind: str, opt: _SGD, pos: torch.Tensor, neg: torch.Tensor,
                iters: int) -> None:
         """Start fine-tuning a copy of the head on ``pos`` / ``neg`` (snapshots) in the
-        background; it lands at frame ``frame_idx + update_delay``."""
+        background; it lands at frame ``frame_idx + update_delay`` (scaled by its iterations
+        against maxiter_update)."""
         p = self.params
         rng = np.random.default_rng(int(self.rng.integers(2 ** 63)))
         gen = torch.Generator().manual_seed(int(self.rng.integers(2 ** 63)))
@@ -369,7 +371,10 @@ class MDNetTracker(Tracker):
         def work() -> None:
             self._train(twin, pos, neg, iters, head=head, rng=rng)
 
-        job = _Job(work, self.frame_idx + max(1, p.update_delay), kind)
+        # a job lands update_delay frames after it was asked for per maxiter_update
+        # iterations it runs: the first frame's longer rest gets proportionally longer
+        delay = max(1, math.ceil(p.update_delay * iters / max(1, p.maxiter_update)))
+        job = _Job(work, self.frame_idx + delay, kind)
         job.head, job.twin, job.opt = head, twin, opt  # type: ignore[attr-defined]
         self._job = job
 
