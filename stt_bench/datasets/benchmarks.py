@@ -127,6 +127,20 @@ def _frames_for(folder: Path, n: int, gt: Path, *, exact: bool = False) -> list[
     return frames[:n]
 
 
+def _boxes_and_frames(folder: Path, gt: Path, withheld: bool
+                      ) -> tuple[np.ndarray, list[Path]]:
+    """``gt``'s boxes and ``folder``'s frames, one per row. ``withheld``: a test set that
+    gives the first box only (GOT-10k's, TrackingNet's), so the rows after it are NaN, as
+    many as there are frames, and a tracker can still run on every frame."""
+    boxes = _boxes(gt)
+    if withheld:
+        _, found = list_frames(folder)
+        first = boxes[0]
+        boxes = np.full((max(len(found), 1), 4), np.nan)
+        boxes[0] = first
+    return boxes, _frames_for(folder, len(boxes), gt, exact=True)
+
+
 def _sequence(name: str, folder: Path, gt_file: Path, boxes: np.ndarray, frames: list[Path],
               layout: str, *, size: tuple[int, int] | None = None, **extra: object) -> Sequence:
     """A Sequence of ``layout``; ``size`` where the layout says it (else the first frame's
@@ -178,14 +192,7 @@ def _got10k_sequence(folder: Path, test: bool) -> Sequence:
     if not gt.is_file():
         raise DatasetError(f"{folder}: no groundtruth.txt; expected a GOT-10k sequence folder "
                            "(00000001.jpg ..., groundtruth.txt)")
-    boxes = _boxes(gt)
-    _, found = list_frames(folder)
-    frames = [p for _, p in found]
-    if test:  # the test set gives the first box only: the rest is withheld
-        first = boxes[:1]
-        boxes = np.full((max(len(frames), 1), 4), np.nan)
-        boxes[0] = first[0]
-    frames = _frames_for(folder, len(boxes), gt, exact=True)
+    boxes, frames = _boxes_and_frames(folder, gt, withheld=test)
     meta_file = folder / "meta_info.ini"
     meta = _meta_info(meta_file) if meta_file.is_file() else {}
     size = None
@@ -349,14 +356,7 @@ def load_trackingnet(root: Path | None, *, name: str = "trackingnet", subset: st
             if not folder.is_dir():
                 raise DatasetError(f"{gt}: no frame folder {folder}; expected "
                                    "frames/<seq>/0.jpg ...")
-            boxes = _boxes(gt)
-            _, found = list_frames(folder)
-            frames = [p for _, p in found]
-            if test:
-                first = boxes[0]
-                boxes = np.full((max(len(frames), 1), 4), np.nan)
-                boxes[0] = first
-            frames = _frames_for(folder, len(boxes), gt, exact=True)
+            boxes, frames = _boxes_and_frames(folder, gt, withheld=test)
             seq = _sequence(gt.stem, folder, gt, boxes, frames, "trackingnet")
             seq.meta["folder"] = str(chunk / gt.stem)  # names stay <seq>, not frames/<seq>
             seqs.append(seq)
