@@ -228,3 +228,46 @@ def test_set_root_keeps_the_rest_of_the_config(tmp_path: Path) -> None:
     assert config["otb"].root == (tmp_path / "O").resolve()
     assert config["tc128"].root == (tmp_path / "T").resolve()
     assert path.read_text().startswith("# mine\n")
+
+
+def _otb_zip(seq: str, n: int = 5) -> bytes:
+    """One OTB sequence zip as the benchmark's server has them: <Seq>/img/0001.jpg ... and
+    <Seq>/groundtruth_rect.txt at the top."""
+    import cv2
+
+    ok, jpeg = cv2.imencode(".jpg", np.zeros((24, 32, 3), np.uint8))
+    gt = np.round(np.random.default_rng(len(seq)).uniform(1, 20, (n, 4)), 2)
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        zf.writestr(f"{seq}/groundtruth_rect.txt",
+                    "".join(",".join(map(str, r)) + "\n" for r in gt))
+        for k in range(1, n + 1):
+            zf.writestr(f"{seq}/img/{k:04d}.jpg", jpeg.tobytes())
+    return buf.getvalue()
+
+
+def test_otb_is_fetched_one_zip_per_sequence(server: tuple[str, _Files],
+                                             tmp_path: Path) -> None:
+    """The otb source is OTB-100's 98 sequence zips at the benchmark's server (the real list
+    checked here); against the loopback server, two of them unpack side by side into one
+    OTB folder, which then loads."""
+    from stt_bench.datasets.download import OTB_SEQUENCES, SOURCES, otb_source
+    from stt_bench.datasets.otb import load_otb
+
+    real = SOURCES["otb"].archives
+    assert len(real) == 98 and real[0].url == f"{OTB_SEQUENCES}/Basketball.zip"
+    assert {a.filename for a in real} >= {"Jogging.zip", "Skating2.zip", "Human4.zip"}
+    base, files = server
+    for seq in ("SeqA", "SeqB"):
+        files.data[f"/seq/{seq}.zip"] = _otb_zip(seq)
+    to = tmp_path / "OTB"
+    download_dataset("otb", to, source=otb_source(f"{base}/seq", ("SeqA", "SeqB")),
+                     progress=False)
+    assert sorted(p.name for p in to.iterdir()) == ["SeqA", "SeqB"]
+    assert load_otb(to).names() == ["SeqA", "SeqB"]
+    assert load_config()["otb"].root == to.resolve()
+    # one zip missing on the server: one line naming it, nothing unpacked
+    with pytest.raises(DownloadError, match=r"SeqC\.zip: HTTP 404"):
+        download_dataset("otb", tmp_path / "OTB2", progress=False,
+                         source=otb_source(f"{base}/seq", ("SeqA", "SeqC")))
+    assert not (tmp_path / "OTB2").exists()

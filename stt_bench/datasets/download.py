@@ -11,9 +11,10 @@ checked, unpacked into the layout the loader reads, and the root recorded in dat
   archive, a full disk or a tree in the wrong layout removes the staging folder and is one
   line.
 
-Only sources that a script can fetch are listed: GOT-10k and TrackingNet are behind a
-registration or a gated page, and UAV123, NfS and DTB70 are shared from file-hosting pages;
-for those ``download`` says where to get them, in one line.
+Only sources that a script can fetch are listed (TC-128's zip, LaSOT's class zips, OTB-100's
+sequence zips): GOT-10k and TrackingNet are behind a registration or a gated page, and UAV123,
+NfS and DTB70 are shared from file-hosting pages; for those ``download`` says where to get
+them, in one line.
 """
 
 from __future__ import annotations
@@ -36,7 +37,8 @@ from pathlib import Path
 from stt_bench.datasets.benchmark_tables import LASOT_TEST
 from stt_bench.errors import DownloadError
 
-__all__ = ["Archive", "MANUAL", "SOURCES", "Source", "download_dataset"]
+__all__ = ["Archive", "MANUAL", "OTB_SEQUENCES", "SOURCES", "Source", "download_dataset",
+           "otb_source"]
 
 CHUNK = 1 << 20
 
@@ -69,6 +71,21 @@ class Source:
 
 
 _HF_LASOT = "https://huggingface.co/datasets/l-lt/LaSOT/resolve/main"
+#: OTB-100's per-sequence zips on the benchmark's own server (each: <Seq>/img/0001.jpg ...,
+#: <Seq>/groundtruth_rect.txt), the address got10k-toolkit fetches them from too
+OTB_SEQUENCES = "http://cvlab.hanyang.ac.kr/tracker_benchmark/seq"
+
+
+def otb_source(base: str = OTB_SEQUENCES, folders: tuple[str, ...] | None = None) -> Source:
+    """OTB-100 as its 98 sequence zips (Jogging and Skating2 hold two targets each) under
+    ``base``; ``folders``: other sequence folders (a test serves a few small ones)."""
+    if folders is None:
+        from stt_bench.datasets.otb100_table import OTB100
+
+        folders = tuple(sorted({entry.folder for entry in OTB100.values()}))
+    return Source("otb", tuple(Archive(f"{base}/{name}.zip") for name in folders),
+                  page="http://cvlab.hanyang.ac.kr/tracker_benchmark/datasets.html")
+
 
 #: The sources with files a script can fetch, as each benchmark's page gives them. No
 #: checksum is published for any of them (their tree is checked by loading it).
@@ -84,6 +101,7 @@ SOURCES: dict[str, Source] = {
         "lasot",
         tuple(Archive(f"{_HF_LASOT}/{cls}.zip") for cls in sorted(LASOT_TEST)),
         page="https://huggingface.co/datasets/l-lt/LaSOT"),
+    "otb": otb_source(),
 }
 
 #: Where to get the others by hand, in one line each.
