@@ -615,6 +615,41 @@ def test_lasot_bad_flag_file_is_one_line(tmp_path: Path, flags: str, words: str)
     assert "full_occlusion.txt" in str(err.value) and "\n" not in str(err.value)
 
 
+@pytest.mark.parametrize("where", ["att", "annos/att"])
+def test_lasot_reads_its_toolkits_attribute_files(tmp_path: Path, where: str) -> None:
+    """With the toolkit's ``annos/att/<seq>.txt`` copied into the root, each sequence has its
+    flagged attributes of LaSOT's 14 (in the toolkit's order), and a report has a table per
+    attribute over the sequences flagged; without them, FOC and OV as before."""
+    from stt_bench.datasets.benchmark_tables import LASOT_ATTRIBUTES
+
+    rng = np.random.default_rng(31)
+    gts = _lasot_tree(tmp_path / "L", rng, flat=False)
+    plain = load_lasot(tmp_path / "L")
+    assert list(plain.attribute_names) == ["FOC", "OV"]
+    assert all(s.attributes == () for s in plain)
+    att = tmp_path / "L" / where
+    att.mkdir(parents=True)
+    flagged = {}
+    for i, name in enumerate(sorted(gts)[:40]):
+        flags = (rng.random(14) < 0.3).astype(int)
+        flags[0] = i % 2  # IV on every other one
+        (att / f"{name}.txt").write_text(",".join(map(str, flags)) + "\n")
+        flagged[name] = tuple(c for c, f in zip(LASOT_ATTRIBUTES, flags, strict=True) if f)
+    ds = load_lasot(tmp_path / "L")
+    assert list(ds.attribute_names) == list(LASOT_ATTRIBUTES)
+    assert ds.attribute_names["ARC"] == "Aspect Ratio Change"
+    for s in ds:
+        assert s.attributes == flagged.get(s.name, ()), s.name
+    result = evaluate(ds, {"t": {n: g for n, g in gts.items()}}, "lasot")
+    assert result.attribute_sizes["IV"] == 20
+    assert result.trackers["t"].attributes["IV"].n_sequences == 20
+    (att / f"{sorted(gts)[0]}.txt").write_text("0,1,0\n")
+    with pytest.raises(DatasetError, match=r"expected one line of 14 comma-separated 0/1 "
+                                           r"flags, for IV, POC, DEF") as err:
+        load_lasot(tmp_path / "L")
+    assert "\n" not in str(err.value)
+
+
 def test_empty_token_scan_equals_the_regex_it_replaces() -> None:
     """The ground-truth parser's check for empty tokens is string scans, not the regex (a
     third of loading LaSOT): every text over its alphabet up to 6 characters gets one

@@ -8,7 +8,8 @@ against got10k-toolkit's copies in the tests.
 
 from __future__ import annotations
 
-__all__ = ["LASOT_TEST", "UAV123_ATTRIBUTES", "UAV123_SUBSEQUENCES", "lasot_test_names"]
+__all__ = ["LASOT_ATTRIBUTES", "LASOT_TEST", "UAV123_ATTRIBUTES", "UAV123_SUBSEQUENCES",
+           "lasot_test_names"]
 
 #: LaSOT's 280-video test split: class -> the numbers of its 4 test videos (``<class>-<n>``).
 LASOT_TEST: dict[str, tuple[int, ...]] = {
@@ -110,6 +111,17 @@ UAV123_SUBSEQUENCES: dict[str, tuple[tuple[int, int], ...]] = {
 }
 
 #: The 12 UAV123 attributes in the order of the flags in its ``att/<sequence>.txt`` files.
+#: LaSOT's 14 sequence attributes in the order of its toolkit's ``annos/att/<seq>.txt`` flag
+#: files (one line of 14 comma-separated 0/1; ``run_tracker_performance_evaluation.m``'s
+#: ``att_name`` / ``att_fig_name``; "Ration" is the toolkit's spelling, not kept here).
+LASOT_ATTRIBUTES: dict[str, str] = {
+    "IV": "Illumination Variation", "POC": "Partial Occlusion", "DEF": "Deformation",
+    "MB": "Motion Blur", "CM": "Camera Motion", "ROT": "Rotation",
+    "BC": "Background Clutter", "VC": "Viewpoint Change", "SV": "Scale Variation",
+    "FOC": "Full Occlusion", "FM": "Fast Motion", "OV": "Out-of-View",
+    "LR": "Low Resolution", "ARC": "Aspect Ratio Change",
+}
+
 UAV123_ATTRIBUTES: dict[str, str] = {
     "SV": "Scale Variation",
     "ARC": "Aspect Ratio Change",

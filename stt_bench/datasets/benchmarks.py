@@ -20,6 +20,7 @@ import numpy as np
 
 from stt_bench.datasets.base import Dataset, DatasetError, Sequence
 from stt_bench.datasets.benchmark_tables import (
+    LASOT_ATTRIBUTES,
     LASOT_TEST,
     UAV123_ATTRIBUTES,
     UAV123_SUBSEQUENCES,
@@ -260,8 +261,33 @@ def _lasot_files(folder: Path) -> list[Path]:
     return [folder / "groundtruth.txt", *(p for p in flags if p.is_file())]
 
 
+def _lasot_att_folder(root: Path) -> Path | None:
+    """The folder of LaSOT's per-sequence attribute files: its toolkit's ``annos/att``,
+    copied into the dataset root as ``att/`` or ``annos/att/``; None where there is none."""
+    for folder in (root / "att", root / "annos" / "att"):
+        if folder.is_dir():
+            return folder
+    return None
+
+
+def _lasot_attributes(att: Path | None, name: str) -> tuple[str, ...]:
+    """The codes flagged 1 in ``att/<name>.txt`` (14 flags, :data:`LASOT_ATTRIBUTES`'
+    order); () without the file."""
+    path = att / f"{name}.txt" if att is not None else None
+    if path is None or not path.is_file():
+        return ()
+    try:
+        flags = _flags(path, len(LASOT_ATTRIBUTES))
+    except DatasetError:
+        flags = np.full(len(LASOT_ATTRIBUTES), -1.0)
+    if not np.isin(flags, (0.0, 1.0)).all():
+        raise DatasetError(f"{path}: expected one line of {len(LASOT_ATTRIBUTES)} comma-"
+                           f"separated 0/1 flags, for {', '.join(LASOT_ATTRIBUTES)}")
+    return tuple(code for code, flag in zip(LASOT_ATTRIBUTES, flags, strict=True) if flag == 1)
+
+
 def _lasot_sequence(name: str, folder: Path, cache: TableCache,
-                    read: dict[Path, np.ndarray]) -> Sequence:
+                    read: dict[Path, np.ndarray], att: Path | None) -> Sequence:
     gt = folder / "groundtruth.txt"
     boxes = cache.get(gt, lambda p: _box_rows(p, read[p]) if p in read else _boxes(p))
     # no img/ at all: annotations only (LaSOT's toolkit layout), scored but not run
@@ -276,7 +302,7 @@ def _lasot_sequence(name: str, folder: Path, cache: TableCache,
             absent |= flags[code]
     nlp = folder / "nlp.txt"
     seq = _sequence(name, folder, gt, boxes, frames, "lasot", absent=absent,
-                    frame_attributes=flags)
+                    frame_attributes=flags, attributes=_lasot_attributes(att, name))
     if nlp.is_file():
         seq.meta["nlp"] = read_text(nlp).strip()
     return seq
@@ -310,10 +336,15 @@ def load_lasot(root: Path | None, *, name: str = "lasot", subset: str = "test",
     cache = TableCache("lasot", [f for s in names for f in _lasot_files(found[s])])
     read = {} if cache.hit else _plain_ground_truth(
         [found[s] / "groundtruth.txt" for s in names])
-    seqs = [_lasot_sequence(s, found[s], cache, read) for s in names]
+    att = _lasot_att_folder(root)
+    seqs = [_lasot_sequence(s, found[s], cache, read, att) for s in names]
     cache.save()
+    # with the toolkit's attribute files, its 14 per-sequence attributes; without, the
+    # two that the frames' own flags name (full occlusion and out of view)
+    names_of = LASOT_ATTRIBUTES if att is not None else {"FOC": "Full Occlusion",
+                                                          "OV": "Out-of-View"}
     ds = _finish(root, name, seqs, threshold=precision_threshold, attributes=attributes,
-                 attribute_names={"FOC": "Full Occlusion", "OV": "Out-of-View"},
+                 attribute_names=names_of,
                  description=description or "LaSOT", preset="lasot")
     test = set(names) if subset == "test" else set()
     ds.splits = {"test": [s for s in ds.names() if s in test]} if test else {}
