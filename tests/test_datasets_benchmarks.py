@@ -308,6 +308,8 @@ def test_lasot_preset_follows_the_lasot_toolkit(tmp_path: Path) -> None:
         gt[0] = [10, 10, 30, 30]
         absent = rng.random(n) < 0.15
         absent[0] = False
+        if i == 7:  # the target absent throughout: every curve zero, left out of the means
+            absent[:] = True
         pred = _pred(rng, np.where(gt > 0, gt, 40))
         pred[rng.random(n) < 0.1, 2] = 0  # repaired to the previous box
         seqs.append(Sequence(f"s{i}", [], gt, absent=absent))
@@ -316,10 +318,19 @@ def test_lasot_preset_follows_the_lasot_toolkit(tmp_path: Path) -> None:
     t = evaluate(Dataset("lasot", seqs), {"t": boxes}, preset="lasot",
                  resamples=10).trackers["t"]
     succ, prec, norm = (np.array([e[k] for e in expected]) for k in range(3))
+
+    def draw_save(curves: np.ndarray) -> np.ndarray:  # plotDrawSave.m's average
+        kept = curves[curves.sum(axis=1) > np.finfo(np.float64).eps]
+        return kept.mean(axis=0)
+
+    assert not succ[7].any() and not prec[7].any() and not norm[7].any()
     worst = max(np.abs(t.success - succ).max(), np.abs(t.precision[:, :51] - prec).max(),
                 np.abs(t.norm_precision - norm).max(),
-                abs(t.overall.norm_precision - norm.mean(axis=0)[20]),
-                abs(t.overall.success_auc - succ.mean(axis=0).mean()))
+                abs(t.overall.norm_precision - draw_save(norm)[20]),
+                abs(t.overall.success_auc - draw_save(succ).mean()),
+                abs(t.overall.precision - draw_save(prec)[20]),
+                np.abs(t.overall.precision_curve[:51] - draw_save(prec)).max())
+    assert t.overall.n_sequences == 12  # every sequence scored, 11 in each average
     MEASURED["LaSOT (lasot preset vs its MATLAB rules)"] = worst
     assert worst <= 1e-9
 

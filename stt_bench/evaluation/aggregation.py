@@ -152,22 +152,34 @@ def padding_rule(preset: str | Preset, rows: int) -> str:
     return f"padded the last {rows} frame(s) with {how} ({p.name} rule)"
 
 def _aggregate(t_seqs: list[str], succ: np.ndarray, prec: np.ndarray, norm: np.ndarray,
-               prec_at: np.ndarray, op_at: np.ndarray, rows: np.ndarray) -> Scores:
+               prec_at: np.ndarray, op_at: np.ndarray, rows: np.ndarray,
+               drop_zero: bool = False) -> Scores:
     n = int(rows.size)
     if n == 0:
         nan = math.nan
         return Scores(0, (), np.full(succ.shape[1], nan), np.full(prec.shape[1], nan),
                       np.full(norm.shape[1], nan), nan, nan, nan, nan, nan)
-    sc = succ[rows].mean(axis=0)
-    pc = prec[rows].mean(axis=0)
-    nc = norm[rows].mean(axis=0)
-    return Scores(
-        n_sequences=n, sequences=tuple(t_seqs[i] for i in rows), success_curve=sc,
-        precision_curve=pc, norm_precision_curve=nc, success_auc=float(sc.mean()),
-        precision=float(prec_at[rows].mean()),
-        norm_precision=float(nc[int(round(NORM_SCORE_AT * 100))]),
-        op50=float(op_at[rows, 0].mean()), op75=float(op_at[rows, 1].mean()),
-    )
+    # the LaSOT / OTB toolkits' plotDrawSave.m averages only the sequences whose curve sums
+    # above eps (aa = aa(sum(aa,2)>eps,:)), each plot on its own
+    s_rows, p_rows, n_rows = (_nonzero(c, rows) if drop_zero else rows
+                              for c in (succ, prec, norm))
+    with warnings.catch_warnings():  # no sequence left: NaN, as MATLAB's mean of nothing
+        warnings.simplefilter("ignore", RuntimeWarning)
+        sc = succ[s_rows].mean(axis=0)
+        pc = prec[p_rows].mean(axis=0)
+        nc = norm[n_rows].mean(axis=0)
+        return Scores(
+            n_sequences=n, sequences=tuple(t_seqs[i] for i in rows), success_curve=sc,
+            precision_curve=pc, norm_precision_curve=nc, success_auc=float(sc.mean()),
+            precision=float(prec_at[p_rows].mean()),
+            norm_precision=float(nc[int(round(NORM_SCORE_AT * 100))]),
+            op50=float(op_at[s_rows, 0].mean()), op75=float(op_at[s_rows, 1].mean()),
+        )
+
+
+def _nonzero(curves: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """The ``rows`` whose curve sums above MATLAB's eps."""
+    return rows[curves[rows].sum(axis=1) > np.finfo(np.float64).eps]
 
 
 
@@ -347,6 +359,7 @@ def evaluate_tracker(index: DatasetIndex, tname: str,
 
     agg = (t_seqs, curves.success, curves.precision, curves.norm_precision,
            curves.precision_at, curves.op_at)
+    drop = index.preset.zero_curves == "drop"
     seq_fps = {(dataset.resolve(s) or s): float(v) for s, v in (fps or {}).items()}
     fvals = np.array([seq_fps.get(s, math.nan) for s in t_seqs], dtype=np.float64)
     fvals = fvals[np.isfinite(fvals)]
@@ -354,9 +367,9 @@ def evaluate_tracker(index: DatasetIndex, tname: str,
         name=tname, sequences=t_seqs, success=curves.success, precision=curves.precision,
         norm_precision=curves.norm_precision, precision_at=curves.precision_at,
         op_at=curves.op_at, n_frames=curves.lengths,
-        overall=_aggregate(*agg, all_rows),
-        attributes={a: _aggregate(*agg, pick(r)) for a, r in index.attr_rows.items()},
-        subsets={k: _aggregate(*agg, pick(r)) for k, r in index.subset_rows.items()},
+        overall=_aggregate(*agg, all_rows, drop),
+        attributes={a: _aggregate(*agg, pick(r), drop) for a, r in index.attr_rows.items()},
+        subsets={k: _aggregate(*agg, pick(r), drop) for k, r in index.subset_rows.items()},
         missing=missing, failed=t_failed, padded=segments.padded, sequence_fps=seq_fps,
         invalid_boxes=curves.invalid_boxes,
         fps=float(fvals.mean()) if fvals.size else math.nan,

@@ -49,6 +49,9 @@ class Preset:
     a miss in every curve, still counted, as LaSOT's toolkit removes it from the hits but
     divides by the whole length). ``nan_gt``: "drop" leaves NaN ground-truth frames out of
     the counts and the frame total (got10k-toolkit's UAV123); "keep" scores them.
+    ``zero_curves``: "drop" leaves a sequence whose curve is all zero out of that curve's
+    average (and its scores), as the MATLAB toolkits' ``plotDrawSave.m`` does, each of the
+    success, precision and normalised precision plots on its own; "keep" averages it in.
     """
 
     name: str
@@ -65,6 +68,7 @@ class Preset:
     repair_before_force: bool = False
     absent: Literal["keep", "miss"] = "keep"
     nan_gt: Literal["keep", "drop"] = "keep"
+    zero_curves: Literal["keep", "drop"] = "keep"
 
 
 PRESETS: dict[str, Preset] = {
@@ -103,10 +107,11 @@ PRESETS: dict[str, Preset] = {
         name="lasot",
         description="LaSOT toolkit (official): OTB rules (frame 1 = GT, NaN/w<=0/h<=0 -> "
                     "previous box, +1-pixel IoU), absent frames (full occlusion, out of view) "
-                    "a miss in every curve over the whole length; normalised precision at 0.20",
+                    "a miss in every curve over the whole length; normalised precision at 0.20; "
+                    "a sequence whose curve is all zero left out of that curve's average",
         force_first=True, repair="otb", reject=False, iou_valid="all4", center_valid="all4",
         invalid_center=-1.0, iou_form="plus_one", success_thresholds=matlab_colon(0, 0.05, 1),
-        repair_before_force=True, absent="miss",
+        repair_before_force=True, absent="miss", zero_curves="drop",
     ),
     "got10k-uav": Preset(
         name="got10k-uav",
