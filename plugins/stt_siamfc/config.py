@@ -42,8 +42,10 @@ class SiamFCParams:
     #: disk; needs the ``onnx`` extra) or ``auto`` (onnxruntime when installed). The head and
     #: the correlation stay in torch. 1080p on a shared 2-core machine: 7.5 -> 12.0 FPS at
     #: one thread, 1.9 -> 6.6 at two (docs/trackers.md); features equal to ~2e-6 of their
-    #: scale but not bit-equal to torch's, so the default keeps today's boxes
-    backbone_runtime: str = "torch"
+    #: scale but not bit-equal to torch's. The default is "auto" (ONNX Runtime where the
+    #: onnx extra is installed): on the 6 test sequences (otb-sample, vot-sample's bag)
+    #: the boxes of the two runtimes agree to IoU 1.0000 on every frame, the AUCs to 4 decimals
+    backbone_runtime: str = "auto"
 
     # --- tracking (the authors' SiamFC-3s values) ------------------------------------------
     exemplar_size: int = 127
