@@ -13,7 +13,8 @@ how loaded the machine was (give figures as quiet only when the load average is 
         [--variant LABEL=TRACKER[:key=value,...]] [--seeds 0] [--frames 0] [--threads 2]
 
 Default variants: ``ours`` (fast profile) and ``ours-rt`` (realtime profile), the same pair
-for ``rtmdnet``, ``siamfc`` with torch and ONNX Runtime backbones, and ``csrt``.
+for ``rtmdnet``, ``siamfc`` with the torch backbone and with its default (ONNX Runtime where
+installed), and ``csrt``.
 """
 
 from __future__ import annotations
@@ -32,8 +33,8 @@ from stt_bench.contract import track_frames
 from stt_bench.registry import default_registry
 
 DEFAULT_VARIANTS = ["ours=ours", "ours-rt=ours:profile=realtime", "rtmdnet=rtmdnet",
-                    "rtmdnet-rt=rtmdnet:profile=realtime", "siamfc=siamfc",
-                    "siamfc-onnx=siamfc:backbone_runtime=onnxruntime", "csrt=csrt"]
+                    "rtmdnet-rt=rtmdnet:profile=realtime",
+                    "siamfc-torch=siamfc:backbone_runtime=torch", "siamfc=siamfc", "csrt=csrt"]
 
 
 def parse_variant(text: str) -> tuple[str, str, dict[str, str]]:
