@@ -7,6 +7,7 @@ from __future__ import annotations
 import errno
 import hashlib
 import io
+import json
 import shutil
 import threading
 import zipfile
@@ -271,3 +272,77 @@ def test_otb_is_fetched_one_zip_per_sequence(server: tuple[str, _Files],
         download_dataset("otb", tmp_path / "OTB2", progress=False,
                          source=otb_source(f"{base}/seq", ("SeqA", "SeqC")))
     assert not (tmp_path / "OTB2").exists()
+
+
+def _zip(members: dict[str, bytes]) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        for name, data in members.items():
+            zf.writestr(name, data)
+    return buf.getvalue()
+
+
+def _vot_stack(files: _Files, base: str, seqs: tuple[str, ...] = ("ants1", "bag")) -> dict:
+    """A small VOT stack as data.votchallenge.net serves one: description.json, per sequence
+    an annotations zip (groundtruth.txt, tags; its URL relative to the description) and a
+    color zip (00000001.jpg ...; an absolute URL elsewhere), md5 checksums listed."""
+    import cv2
+
+    ok, jpeg = cv2.imencode(".jpg", np.zeros((24, 32, 3), np.uint8))
+    sequences = []
+    for k, seq in enumerate(seqs):
+        n = 4 + k
+        polys = "".join(f"{1 + i},{2 + i},{11 + i},{2 + i},{11 + i},{12 + i},{1 + i},{12 + i}\n"
+                        for i in range(n))
+        annotations = _zip({"groundtruth.txt": polys.encode(),
+                            "occlusion.tag": ("0\n" * n).encode()})
+        color = _zip({f"{i:08d}.jpg": jpeg.tobytes() for i in range(1, n + 1)})
+        files.data[f"/vot/main/{seq}.zip"] = annotations
+        files.data[f"/sequences/{k}abc.zip"] = color
+        sequences.append({
+            "name": seq, "fps": 30,
+            "annotations": {"url": f"{seq}.zip", "checksum": hashlib.md5(annotations).hexdigest()},
+            "channels": {"color": {"url": f"{base}/sequences/{k}abc.zip", "pattern": "%08d.jpg",
+                                   "checksum": hashlib.md5(color).hexdigest()}}})
+    meta = {"name": "test stack", "sequences": sequences}
+    files.data["/vot/main/description.json"] = json.dumps(meta).encode()
+    return meta
+
+
+def test_a_vot_stack_is_fetched_from_its_description(server: tuple[str, _Files],
+                                                      tmp_path: Path) -> None:
+    """vot2018 and the other stacks are their description.json (the real addresses); a
+    stack's sequences unpack as vot-toolkit lays them out (annotations in <seq>/, frames in
+    <seq>/color/, a sequence file, list.txt), load as VOT and are recorded under their own
+    name with layout vot; a wrong md5 is one line and nothing is unpacked."""
+    from stt_bench.datasets.download import SOURCES, VOT_STACKS, vot_source
+    from stt_bench.datasets.vot import load_vot
+
+    assert SOURCES["vot2018"].description == VOT_STACKS["vot2018"] \
+        == "http://data.votchallenge.net/vot2018/main/description.json"
+    base, files = server
+    _vot_stack(files, base)
+    to = tmp_path / "vot2018"
+    download_dataset("vot2018", to, source=vot_source("vot2018",
+                                                      f"{base}/vot/main/description.json"),
+                     progress=False)
+    assert (to / "list.txt").read_text() == "ants1\nbag\n"
+    assert (to / "bag" / "color" / "00000005.jpg").is_file()
+    assert "channels.color=color/%08d.jpg" in (to / "ants1" / "sequence").read_text()
+    ds = load_vot(to)
+    assert ds.names() == ["ants1", "bag"] and len(ds["bag"]) == 5
+    entry = load_config()["vot2018"]
+    assert entry.layout == "vot" and entry.root == to.resolve()
+    assert _left(tmp_path) == ["vot2018"]
+    # a checksum that does not match: one line, nothing unpacked
+    meta = json.loads(files.data["/vot/main/description.json"])
+    meta["sequences"][1]["annotations"]["checksum"] = "0" * 32
+    files.data["/vot/main/description.json"] = json.dumps(meta).encode()
+    with pytest.raises(DownloadError, match=r"bag\.annotations\.zip: md5 checksum") as err:
+        download_dataset("vot2019", tmp_path / "v19", progress=False,
+                         source=vot_source("vot2019", f"{base}/vot/main/description.json"))
+    assert "\n" not in str(err.value) and not (tmp_path / "v19").exists()
+    files.data["/vot/main/description.json"] = b'{"sequences": [{"name": "../x"}]}'
+    with pytest.raises(DownloadError, match="not a VOT description"):
+        download_dataset("vot2017", tmp_path / "v17", progress=False,
+                         source=vot_source("vot2017", f"{base}/vot/main/description.json"))

@@ -259,7 +259,7 @@ def _add_download(ds_sub: Any) -> None:
                     "unpack them into the layout its loader reads and set its root in "
                     "datasets.toml. For benchmarks behind a registration it says where to "
                     "get them.")
-    dl.add_argument("name", help="dataset name, e.g. tc128 or lasot")
+    dl.add_argument("name", help="dataset name, e.g. tc128, lasot, otb or vot2018")
     dl.add_argument("--to", help="the dataset folder to create (default: $STT_BENCH_DATA/NAME "
                                  "if set, else ./NAME)")
     dl.add_argument("--keep-archives", action="store_true",

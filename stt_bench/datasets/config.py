@@ -226,10 +226,12 @@ def _toml_string(text: str) -> str:
     return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def set_root(name: str, root: Path, path: Path | None = None) -> Path:
+def set_root(name: str, root: Path, path: Path | None = None, layout: str = "") -> Path:
     """Make ``root`` the root of dataset ``name`` in the config file (created if need be):
     the ``root =`` line of its ``[name]`` table is replaced, or added to it, or a new table
-    is appended; every other line is kept as it was. Returns the file written."""
+    is appended (with ``layout = ...`` where ``layout`` is given: a name that is not a
+    built-in one, e.g. vot2018); every other line is kept as it was. Returns the file
+    written."""
     import re
     import tempfile
 
@@ -241,7 +243,8 @@ def set_root(name: str, root: Path, path: Path | None = None) -> Path:
     header = re.compile(rf"^\s*\[\s*(?:{re.escape(name)}|\"{re.escape(name)}\")\s*\]\s*(#.*)?$")
     start = next((i for i, t in enumerate(lines) if header.match(t)), None)
     if start is None:
-        lines += ([""] if lines and lines[-1].strip() else []) + [f"[{name}]", line]
+        head = [f"[{name}]"] + ([f"layout = {_toml_string(layout)}"] if layout else [])
+        lines += ([""] if lines and lines[-1].strip() else []) + head + [line]
     else:
         end = next((i for i in range(start + 1, len(lines))
                     if lines[i].lstrip().startswith("[")), len(lines))

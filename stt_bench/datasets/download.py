@@ -12,9 +12,10 @@ checked, unpacked into the layout the loader reads, and the root recorded in dat
   line.
 
 Only sources that a script can fetch are listed (TC-128's zip, LaSOT's class zips, OTB-100's
-sequence zips): GOT-10k and TrackingNet are behind a registration or a gated page, and UAV123,
-NfS and DTB70 are shared from file-hosting pages; for those ``download`` says where to get
-them, in one line.
+sequence zips, VOT's stacks through their description.json, whose md5 checksums are
+checked): GOT-10k and TrackingNet are behind a registration or a gated page, and UAV123, NfS
+and DTB70 are shared from file-hosting pages; for those ``download`` says where to get them,
+in one line.
 """
 
 from __future__ import annotations
@@ -52,10 +53,12 @@ class Archive:
     url: str
     checksum: str = ""
     into: str = ""
+    #: the local file name ("" = the URL's last part; VOT's zips share names across folders)
+    name: str = ""
 
     @property
     def filename(self) -> str:
-        return self.url.rstrip("/").rsplit("/", 1)[-1].split("?", 1)[0]
+        return self.name or self.url.rstrip("/").rsplit("/", 1)[-1].split("?", 1)[0]
 
 
 @dataclass(frozen=True)
@@ -68,6 +71,10 @@ class Source:
     root_in_archive: str = ""
     page: str = ""
     notes: tuple[str, ...] = field(default_factory=tuple)
+    #: a VOT stack's description.json: the archives are the ones it lists (:func:`vot_plan`)
+    description: str = ""
+    #: the loader's layout, where the name is not one (vot2018 is read as "vot")
+    layout: str = ""
 
 
 _HF_LASOT = "https://huggingface.co/datasets/l-lt/LaSOT/resolve/main"
@@ -87,8 +94,62 @@ def otb_source(base: str = OTB_SEQUENCES, folders: tuple[str, ...] | None = None
                   page="http://cvlab.hanyang.ac.kr/tracker_benchmark/datasets.html")
 
 
+#: VOT's stacks: each a description.json listing its sequences' annotation and channel
+#: zips with md5 checksums (the addresses vot-toolkit downloads its stacks from)
+VOT_STACKS: dict[str, str] = {
+    "vot2013": "http://data.votchallenge.net/vot2013/dataset/description.json",
+    "vot2014": "http://data.votchallenge.net/vot2014/dataset/description.json",
+    "vot2015": "http://data.votchallenge.net/vot2015/dataset/description.json",
+    "vot2016": "http://data.votchallenge.net/vot2016/main/description.json",
+    "vot2017": "http://data.votchallenge.net/vot2017/main/description.json",
+    "vot2018": "http://data.votchallenge.net/vot2018/main/description.json",
+    "vot2018-lt": "http://data.votchallenge.net/vot2018/longterm/description.json",
+    "vot2019": "http://data.votchallenge.net/vot2019/main/description.json",
+    "vot2019-lt": "http://data.votchallenge.net/vot2019/longterm/description.json",
+    "vot2020": "https://data.votchallenge.net/vot2020/shortterm/description.json",
+}
+
+
+def vot_source(name: str, description: str) -> Source:
+    """A VOT stack read from its ``description`` (a description.json URL)."""
+    return Source(name, (), page="https://www.votchallenge.net", description=description,
+                  layout="vot")
+
+
+def vot_plan(description: str, meta: dict) -> tuple[tuple[Archive, ...], dict[str, str]]:
+    """The archives of a VOT description (each sequence's annotations into ``<seq>/``, each
+    channel into ``<seq>/<channel>/``, URLs relative to the description's folder, md5
+    checksums where given) and the text of each sequence's ``sequence`` file, as vot-toolkit
+    lays a downloaded stack out."""
+    from urllib.parse import urljoin
+
+    archives: list[Archive] = []
+    props: dict[str, str] = {}
+    try:
+        for seq in meta["sequences"]:
+            name = str(seq["name"])
+            if not name or "/" in name or name.startswith("."):
+                raise ValueError(f"sequence name {name!r}")
+            lines = [f"name={name}", f"fps={seq.get('fps', 30)}", "format=default"]
+            parts = [("annotations", seq["annotations"], name)]
+            for channel, info in seq["channels"].items():
+                parts.append((channel, info, f"{name}/{channel}"))
+                lines.append(f"channels.{channel}={channel}/{info.get('pattern', '')}")
+            for label, info, into in parts:
+                checksum = info.get("checksum", "")
+                archives.append(Archive(urljoin(description, info["url"]),
+                                        f"md5:{checksum}" if checksum else "", into,
+                                        name=f"{name}.{label}.zip"))
+            props[name] = "\n".join(lines) + "\n"
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise DownloadError(f"{description}: not a VOT description ({exc}); expected "
+                            "sequences with name, annotations.url and channels.<c>.url") \
+            from None
+    return tuple(archives), props
+
+
 #: The sources with files a script can fetch, as each benchmark's page gives them. No
-#: checksum is published for any of them (their tree is checked by loading it).
+#: checksum is published for any of them but VOT's (the others' tree is checked by loading).
 SOURCES: dict[str, Source] = {
     "tc128": Source(
         "tc128",
@@ -102,6 +163,7 @@ SOURCES: dict[str, Source] = {
         tuple(Archive(f"{_HF_LASOT}/{cls}.zip") for cls in sorted(LASOT_TEST)),
         page="https://huggingface.co/datasets/l-lt/LaSOT"),
     "otb": otb_source(),
+    **{name: vot_source(name, url) for name, url in VOT_STACKS.items()},
 }
 
 #: Where to get the others by hand, in one line each.
@@ -244,7 +306,7 @@ def download_dataset(name: str, to: Path, *, source: Source | None = None,
     to = Path(to).expanduser().absolute()
 
     def loads(root: Path) -> None:
-        load_layout(name, root, name=name, precision_threshold=20.0)
+        load_layout(src.layout or name, root, name=name, precision_threshold=20.0)
 
     if to.exists():
         try:
@@ -252,21 +314,14 @@ def download_dataset(name: str, to: Path, *, source: Source | None = None,
         except DatasetError as exc:
             raise DownloadError(f"{to} exists but does not read as {name} ({exc}); give "
                                 "another --to or remove it") from None
-        set_root(name, to, config)
+        set_root(name, to, config, layout=src.layout)
         return to
     work = to.parent / f".{to.name}.download"
     staging = to.parent / f".{to.name}.unpacking"
     work.mkdir(parents=True, exist_ok=True)
-    files = []
     try:
-        for archive in src.archives:
-            final = work / archive.filename
-            if not final.exists():
-                part = work / f"{archive.filename}.part"
-                _fetch(archive, part, progress)
-                os.replace(part, final)
-            _verify(final, archive.checksum)
-            files.append((archive, final))
+        archives, written = _plan(src, work, progress)
+        files = [(archive, _fetched(archive, work, progress)) for archive in archives]
         shutil.rmtree(staging, ignore_errors=True)
         for archive, final in files:
             try:
@@ -274,6 +329,8 @@ def download_dataset(name: str, to: Path, *, source: Source | None = None,
             except DownloadError:
                 final.unlink(missing_ok=True)
                 raise
+        for relative, text in written.items():  # VOT's list.txt and sequence files
+            (staging / relative).write_text(text, encoding="utf-8")
         root = staging / src.root_in_archive if src.root_in_archive else staging
         try:
             loads(root)
@@ -296,5 +353,42 @@ def download_dataset(name: str, to: Path, *, source: Source | None = None,
         shutil.rmtree(work, ignore_errors=True)
     with contextlib.suppress(OSError):
         work.rmdir()
-    set_root(name, to, config)
+    set_root(name, to, config, layout=src.layout)
     return to
+
+
+def _fetched(archive: Archive, work: Path, progress: bool) -> Path:
+    """``archive`` in ``work``, fetched (or resumed) unless there already, and checked."""
+    final = work / archive.filename
+    if not final.exists():
+        part = work / f"{archive.filename}.part"
+        _fetch(archive, part, progress)
+        os.replace(part, final)
+    _verify(final, archive.checksum)
+    return final
+
+
+def _plan(src: Source, work: Path, progress: bool
+          ) -> tuple[tuple[Archive, ...], dict[str, str]]:
+    """The archives to fetch and the files to write beside them: a VOT stack's come from its
+    description.json (fetched first, kept with the archives to resume), with the list.txt
+    and ``<seq>/sequence`` files vot-toolkit writes; the others are the source's own."""
+    import json
+
+    if not src.description:
+        return src.archives, {}
+    path = _fetched(Archive(src.description, name="description.json"), work, progress)
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        path.unlink(missing_ok=True)
+        raise DownloadError(f"{src.description}: not readable JSON ({exc}); the file was "
+                            "removed, run again to fetch it") from None
+    try:
+        archives, props = vot_plan(src.description, meta)
+    except DownloadError:
+        path.unlink(missing_ok=True)  # fetched afresh by the next run
+        raise
+    written = {f"{seq}/sequence": text for seq, text in props.items()}
+    written["list.txt"] = "".join(f"{seq}\n" for seq in props)
+    return archives, written
