@@ -262,3 +262,39 @@ def test_the_scoring_pass_keeps_every_curve_and_its_memory_order(preset: str) ->
     np.testing.assert_array_equal(twice.success, ev.success)
     assert evaluate(ds, {"a": boxes}, preset).trackers["a"].overall.success_auc == \
         evaluate_tracker(DatasetIndex.build(ds, preset), "a", boxes).overall.success_auc
+
+
+def test_a_batch_of_time_files_reads_as_each_file_alone(tmp_path: Path) -> None:
+    """Time files (one number of seconds a line) in one pandas call, the others file by
+    file: each gives what read_times gives it, and a batch with two numbers on a line (a
+    comma: two columns to pandas, an error to read_times) goes the per-file way whole."""
+    rng = np.random.default_rng(8)
+    folder = tmp_path / "times"
+    folder.mkdir()
+    paths = []
+    for i in range(10):
+        path = folder / f"s{i}_time.txt"
+        path.write_text("".join(f"{t:.8f}\n" for t in rng.random(600) * 0.05))
+        paths.append(path)
+    paths[1].write_text("0.5 0.25\n0.1\n")  # two on a line: read_times takes both
+    paths[2].write_text(paths[2].read_text() + "nan\n")
+    paths[3].write_text("0.1\n\n0.2\n")  # a blank line: read_times skips it
+    paths[4].write_text("")
+    paths[5].write_text(paths[5].read_text().rstrip("\n"))
+    times = parser.plain_times(paths)
+    assert [i for i, t in enumerate(times) if t is None] == [1, 2, 3, 4]  # 3: a blank line
+
+    def verdict(read, path: Path) -> object:  # noqa: ANN001
+        try:
+            values = read(path)
+            return values.tobytes(), values.shape
+        except ResultFileError as exc:
+            return str(exc)
+
+    for path, got in zip(paths, times, strict=True):
+        batched = got if got is not None else parser.read_times(path)
+        assert (batched.tobytes(), batched.shape) == verdict(parser.read_times, path)
+    paths[6].write_text("0.1,0.2\n" * 700)
+    assert parser.plain_times(paths) == [None] * 10
+    with pytest.raises(ResultFileError, match="s6_time.txt, line 1"):
+        parser.read_times(paths[6])

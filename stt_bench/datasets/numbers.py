@@ -160,20 +160,36 @@ def plain_files(paths: list[Path]) -> list[np.ndarray | None]:
     buf, spans = joined
     if not is_plain(buf):  # the files one by one, the plain ones joined again
         kept = [(i, buf[a:b]) for i, a, b in spans]
-        kept = [(i, piece) for i, piece in kept if is_plain(piece)]
-        buf = bytearray().join(piece for _, piece in kept)
-        ends = np.cumsum([len(piece) for _, piece in kept]).tolist()
-        spans = [(i, end - len(piece), end)
-                 for (i, piece), end in zip(kept, ends, strict=True)]
-    if sum(b - a for _, a, b in spans) < PLAIN_MIN_BYTES:
-        return out
-    rows = [buf.count(b"\n", a, b) for _, a, b in spans]
-    values = plain_matrix(buf, sum(rows))
+        buf, spans = _joined([(i, piece) for i, piece in kept if is_plain(piece)])
+    values, rows = _parse_spans(buf, spans)
+    if values is None and buf.find(b"\n\n") >= 0:  # a blank line inside a file (a time
+        # file may hold one): pandas refuses it, so the batch goes again without its file
+        kept = [(i, buf[a:b]) for i, a, b in spans if buf.find(b"\n\n", a, b) < 0]
+        buf, spans = _joined(kept)
+        values, rows = _parse_spans(buf, spans)
     if values is not None:
         for (i, _, _), table in zip(spans, np.split(values, np.cumsum(rows)[:-1]),
                                     strict=True):
             out[i] = table
     return out
+
+
+def _joined(pieces: list[tuple[int, bytearray]]
+            ) -> tuple[bytearray, list[tuple[int, int, int]]]:
+    """``pieces`` (file index, text) in one buffer, and each one's (index, start, end)."""
+    ends = np.cumsum([len(piece) for _, piece in pieces]).tolist()
+    spans = [(i, end - len(piece), end) for (i, piece), end in zip(pieces, ends, strict=True)]
+    return bytearray().join(piece for _, piece in pieces), spans
+
+
+def _parse_spans(buf: bytearray, spans: list[tuple[int, int, int]]
+                 ) -> tuple[np.ndarray | None, list[int]]:
+    """The table of ``buf`` by :func:`plain_matrix` and the rows of each span; None where
+    pandas refuses it or the spans are too small together to be worth pandas."""
+    if sum(b - a for _, a, b in spans) < PLAIN_MIN_BYTES:
+        return None, []
+    rows = [buf.count(b"\n", a, b) for _, a, b in spans]
+    return plain_matrix(buf, sum(rows)), rows
 
 
 def may_hold_empty_token(text: str) -> bool:

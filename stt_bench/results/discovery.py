@@ -303,8 +303,10 @@ def load_results(tr: TrackerResults, dataset: Dataset) -> None:
     # the others, file by file, in order, so the first bad file is still the one named
     read = dict(zip(text, parser.plain_boxes([tr.files[s] for s in text]), strict=True))
     tr.boxes = {seq: _load_one(tr, seq, dataset, read.get(seq)) for seq in tr.files}
+    times = dict(zip(tr.times, parser.plain_times(list(tr.times.values())), strict=True))
     for seq, tpath in tr.times.items():
-        tr.fps[seq] = _tracking_fps(parser.read_times(tpath))
+        found = times[seq]
+        tr.fps[seq] = _tracking_fps(found if found is not None else parser.read_times(tpath))
 
 
 def _load_one(tr: TrackerResults, seq: str, dataset: Dataset,

@@ -21,7 +21,7 @@ from stt_bench.datasets.numbers import (
 from stt_bench.errors import ResultFileError
 
 __all__ = ["RESULT_BOXES", "exact_boxes", "exact_times", "parse_numbers", "plain_boxes",
-           "read_boxes", "read_result_text", "read_times"]
+           "plain_times", "read_boxes", "read_result_text", "read_times"]
 
 
 #: Result boxes: x,y,w,h on each line, any run of commas and blanks between them.
@@ -83,6 +83,17 @@ def plain_boxes(paths: list[Path]) -> list[np.ndarray | None]:
     if any(t is not None and t.shape[1] != 4 for t in tables):
         return [None] * len(paths)
     return tables
+
+
+def plain_times(paths: list[Path]) -> list[np.ndarray | None]:
+    """The per-frame seconds of the plain time files among ``paths`` (one number a line),
+    parsed in one pandas call as :func:`plain_boxes` parses boxes; None for the others and
+    whenever the batch is not one column read whole (they go through :func:`read_times`).
+    Each array is what read_times gives."""
+    tables = plain_files(paths)
+    if any(t is not None and t.shape[1] != 1 for t in tables):
+        return [None] * len(paths)
+    return [None if t is None else t.reshape(-1) for t in tables]
 
 
 def exact_times(path: Path) -> np.ndarray:
