@@ -33,8 +33,10 @@ generated; the others are copies of them (the reports read every file all the sa
 keeps the generation short. ``--keep DIR`` keeps the tree, ``--reuse DIR`` times a kept one
 again, ``--baseline CHECKOUT`` also times the stt-bench of another checkout (e.g. ``git
 worktree add /tmp/base <commit>``) on the same files in the same run, cold then second
-report, before this one, and ``--no-got10k`` skips got10k's report. Each line gives the load
-average when it ran: the machine is shared, so a figure under load is an upper bound.
+report, before this one, ``--no-got10k`` skips got10k's report and ``--times`` writes the
+per-frame time files got10k's layout has beside the boxes (both reports read them). Each
+line gives the load average when it ran: the machine is shared, so a figure under load is an
+upper bound.
 """
 
 from __future__ import annotations
@@ -141,6 +143,8 @@ def main() -> None:
     ap.add_argument("--baseline", metavar="CHECKOUT",
                     help="--lasot: also time the stt-bench of this checkout, same files")
     ap.add_argument("--no-got10k", action="store_true", help="--lasot: skip got10k's report")
+    ap.add_argument("--times", action="store_true",
+                    help="--lasot: write each result's times/<seq>_time.txt too")
     args = ap.parse_args()
     if args.lasot:
         lasot_scale(args)
@@ -251,9 +255,10 @@ exp.report(sorted(os.listdir(res)))
 """
 
 def write_lasot(data: Path, results: Path, n_trk: int, mean_frames: int, distinct: int,
-                seed: int = 0) -> int:
+                seed: int = 0, times: bool = False) -> int:
     """LaSOT's 280 test sequences (annotations) under ``data`` and ``n_trk`` trackers'
-    got10k-layout results under ``results``; returns the result rows written."""
+    got10k-layout results under ``results`` (with ``times``: ``times/<seq>_time.txt`` too);
+    returns the result rows written."""
     import shutil
 
     from stt_bench.datasets.benchmark_tables import lasot_test_names
@@ -278,6 +283,10 @@ def write_lasot(data: Path, results: Path, n_trk: int, mean_frames: int, distinc
         for t, folder in enumerate(first):
             pred = np.round(gt + rng.normal(0, 4 + 2 * t, gt.shape), 3)
             np.savetxt(folder / f"{name}.txt", pred, fmt="%.3f", delimiter=",")
+            if times:
+                (folder / "times").mkdir(exist_ok=True)
+                np.savetxt(folder / "times" / f"{name}_time.txt",
+                           rng.uniform(0.005, 0.05, n), fmt="%.8f")
         rows += n * n_trk
     for t in range(len(first), n_trk):  # copies: every file is still read by every report
         shutil.copytree(first[t % len(first)], results / f"Tracker{t:02d}")
@@ -310,13 +319,14 @@ def lasot_scale(args: argparse.Namespace) -> None:
     base = Path(args.reuse or args.keep or tempfile.mkdtemp(prefix="lasot-bench-"))
     data, results = base / "LaSOT", base / "results" / "LaSOT"
     if args.reuse:
-        rows = sum(f.read_bytes().count(b"\n") for f in results.rglob("*.txt"))
+        rows = sum(f.read_bytes().count(b"\n") for f in results.glob("*/*.txt"))
         n_trk = len([d for d in results.iterdir() if d.is_dir()])
         print(f"LaSOT layout (kept in {base}): 280 test sequences x {n_trk} trackers = "
               f"{rows} result rows (cpu count {os.cpu_count()})")
     else:
         t0 = time.perf_counter()
-        rows = write_lasot(data, results, args.trackers, args.frames, args.distinct)
+        rows = write_lasot(data, results, args.trackers, args.frames, args.distinct,
+                           times=args.times)
         print(f"LaSOT layout: 280 test sequences x {args.trackers} trackers = {rows} result "
               f"rows (generated in {time.perf_counter() - t0:.0f} s; cpu count "
               f"{os.cpu_count()}, load {os.getloadavg()[0]:.1f})")
