@@ -298,3 +298,26 @@ def test_a_batch_of_time_files_reads_as_each_file_alone(tmp_path: Path) -> None:
     assert parser.plain_times(paths) == [None] * 10
     with pytest.raises(ResultFileError, match="s6_time.txt, line 1"):
         parser.read_times(paths[6])
+
+
+def test_fixed_width_columns_read_as_float_reads_them() -> None:
+    """Lines of one unsigned decimal, all as wide: the integer-and-division reading equals
+    ``float`` for every width and point position up to 15 digits; anything else is None."""
+    from stt_bench.datasets.numbers import fixed_width_column
+
+    rng = np.random.default_rng(12)
+    for digits in range(1, 16):
+        for point in [None, *range(digits + 1)]:
+            values = rng.integers(0, 10, (300, digits))
+            tokens = ["".join(map(str, row)) for row in values]
+            if point is not None:
+                tokens = [f"{t[:point]}.{t[point:]}" for t in tokens]
+            if point == 0 and digits == 0:
+                continue
+            data = "".join(f"{t}\n" for t in tokens).encode()
+            got = fixed_width_column(data)
+            assert got is not None and got.shape == (300, 1)
+            assert got.ravel().tolist() == [float(t) for t in tokens], (digits, point)
+    for other in (b"0.5\n0.25\n", b"1.5\n-1.5\n", b".\n.\n", b"1,2\n3,4\n", b"1.2.\n3.45\n",
+                  b"12345678901234567\n", b"0.5\n0.5", b"\n\n", b"1.5 \n2.5 \n"):
+        assert fixed_width_column(other) is None, other

@@ -31,8 +31,8 @@ from typing import Literal
 import numpy as np
 
 __all__ = ["PLAIN_MIN_BYTES", "TableFormat", "content_lines", "exact_table", "fast_table",
-           "is_plain", "may_hold_empty_token", "pandas_rounds_long_numbers", "parse_table",
-           "plain_files", "plain_matrix"]
+           "fixed_width_column", "is_plain", "may_hold_empty_token",
+           "pandas_rounds_long_numbers", "parse_table", "plain_files", "plain_matrix"]
 
 
 # One comma (with any blanks around it) or a run of blanks: the separators of every format.
@@ -174,6 +174,35 @@ def plain_files(paths: list[Path]) -> list[np.ndarray | None]:
     return out
 
 
+def fixed_width_column(buf: bytes | bytearray) -> np.ndarray | None:
+    """Lines of one unsigned decimal each, all as wide (``%.8f`` time files: "0.01234567"),
+    as an N x 1 float64 matrix, several times faster than pandas: the lines are a byte
+    matrix, the digits one integer per line (up to 15 digits: exact in int64 and in float64)
+    and each value that integer divided by a power of ten, one correctly rounded division,
+    which is what ``float`` gives. None for anything else (another width somewhere, a sign,
+    a comma, no digit, more digits)."""
+    end = buf.find(b"\n")
+    width = end + 1
+    if end < 1 or len(buf) % width:
+        return None
+    lines = np.frombuffer(buf, dtype=np.uint8).reshape(-1, width)
+    if not (lines[:, -1] == 10).all():
+        return None
+    body = lines[:, :-1]
+    dots = np.flatnonzero(body[0] == 46)  # '.'
+    if len(dots) > 1 or (len(dots) and not (body[:, dots[0]] == 46).all()):
+        return None
+    digits = np.delete(body, dots, axis=1) - np.uint8(48)  # a non-digit wraps above 9
+    if not 1 <= digits.shape[1] <= 15 or (digits > 9).any():
+        return None
+    whole = np.zeros(len(body), dtype=np.int64)
+    for column in np.ascontiguousarray(digits.T):  # one digit place at a time, contiguous
+        whole *= 10
+        whole += column
+    decimals = width - 2 - int(dots[0]) if len(dots) else 0
+    return (whole / float(10 ** decimals)).reshape(-1, 1)
+
+
 def _joined(pieces: list[tuple[int, bytearray]]
             ) -> tuple[bytearray, list[tuple[int, int, int]]]:
     """``pieces`` (file index, text) in one buffer, and each one's (index, start, end)."""
@@ -189,7 +218,8 @@ def _parse_spans(buf: bytearray, spans: list[tuple[int, int, int]]
     if sum(b - a for _, a, b in spans) < PLAIN_MIN_BYTES:
         return None, []
     rows = [buf.count(b"\n", a, b) for _, a, b in spans]
-    return plain_matrix(buf, sum(rows)), rows
+    fixed = fixed_width_column(buf)
+    return (fixed if fixed is not None else plain_matrix(buf, sum(rows))), rows
 
 
 def may_hold_empty_token(text: str) -> bool:
