@@ -281,8 +281,10 @@ def test_a_batch_of_time_files_reads_as_each_file_alone(tmp_path: Path) -> None:
     paths[3].write_text("0.1\n\n0.2\n")  # a blank line: read_times skips it
     paths[4].write_text("")
     paths[5].write_text(paths[5].read_text().rstrip("\n"))
+    paths[7].write_text("\n" + paths[7].read_text())  # a blank line first: also skipped
     times = parser.plain_times(paths)
-    assert [i for i, t in enumerate(times) if t is None] == [1, 2, 3, 4]  # 3: a blank line
+    # 3 and 7: plain, but pandas refuses their blank lines; the rest is read again without
+    assert [i for i, t in enumerate(times) if t is None] == [1, 2, 3, 4, 7]
 
     def verdict(read, path: Path) -> object:  # noqa: ANN001
         try:

@@ -164,7 +164,8 @@ def plain_files(paths: list[Path]) -> list[np.ndarray | None]:
     values, rows = _parse_spans(buf, spans)
     if values is None and buf.find(b"\n\n") >= 0:  # a blank line inside a file (a time
         # file may hold one): pandas refuses it, so the batch goes again without its file
-        kept = [(i, buf[a:b]) for i, a, b in spans if buf.find(b"\n\n", a, b) < 0]
+        kept = [(i, buf[a:b]) for i, a, b in spans
+                if buf[a] != 10 and buf.find(b"\n\n", a, b) < 0]
         buf, spans = _joined(kept)
         values, rows = _parse_spans(buf, spans)
     if values is not None:
@@ -213,8 +214,9 @@ def _joined(pieces: list[tuple[int, bytearray]]
 
 def _parse_spans(buf: bytearray, spans: list[tuple[int, int, int]]
                  ) -> tuple[np.ndarray | None, list[int]]:
-    """The table of ``buf`` by :func:`plain_matrix` and the rows of each span; None where
-    pandas refuses it or the spans are too small together to be worth pandas."""
+    """The table of ``buf`` (by :func:`fixed_width_column` where it applies, else by
+    :func:`plain_matrix`) and the rows of each span; None where pandas refuses it or the
+    spans are too small together to be worth pandas."""
     if sum(b - a for _, a, b in spans) < PLAIN_MIN_BYTES:
         return None, []
     rows = [buf.count(b"\n", a, b) for _, a, b in spans]
