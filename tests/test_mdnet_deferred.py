@@ -38,7 +38,7 @@ def _run(params: OursParams, frames: list[np.ndarray], gt: np.ndarray) -> np.nda
 
 def test_first_frame_rest_lands_on_its_frame() -> None:
     frames, gt = _sequence(n=8)
-    tracker = MDNetTracker(_params(long_interval=100), seed=0)
+    tracker = MDNetTracker(_params(long_interval=100, success_thr=-1e9), seed=0)
     tracker.init(frames[0], gt[0])
     after_init = _fc_state(tracker)
     assert tracker.weights_frame == 0
@@ -111,7 +111,22 @@ def test_inline_default_is_unchanged() -> None:
     assert rt.maxiter_update == OursParams().maxiter_update
 
 
+def test_a_lost_target_relearns_on_the_next_frame() -> None:
+    """Every frame fails: each short-term update lands on the next frame, and the first
+    frame's rest in flight is brought forward to make room."""
+    frames, gt = _sequence(n=7)
+    tracker = MDNetTracker(_params(success_thr=1e9, long_interval=100), seed=0)
+    tracker.init(frames[0], gt[0])  # its rest would land at 3
+    landed = []
+    for k in range(1, 7):
+        tracker.update(frames[k])
+        landed.append(tracker.weights_frame)
+    tracker.close()
+    assert landed == [0, 2, 3, 4, 5, 6]
+
+
 @pytest.mark.parametrize("change", [{"online_update": "later"}, {"update_delay": 0},
+                                    {"fail_update_delay": 0},
                                     {"backbone_runtime": "tensorrt"}])
 def test_bad_settings_say_what_is_allowed(change: dict[str, object]) -> None:
     with pytest.raises(ValueError, match=next(iter(change))):
@@ -121,7 +136,8 @@ def test_bad_settings_say_what_is_allowed(change: dict[str, object]) -> None:
 def test_a_longer_job_lands_proportionally_later() -> None:
     """The first frame's rest of 8 iterations against maxiter_update = 4: 2 x update_delay."""
     frames, gt = _sequence(n=8)
-    tracker = MDNetTracker(_params(init_deferred_iters=8, long_interval=100), seed=0)
+    tracker = MDNetTracker(_params(init_deferred_iters=8, long_interval=100, success_thr=-1e9),
+                           seed=0)
     tracker.init(frames[0], gt[0])
     landed = []
     for k in range(1, 8):
