@@ -115,7 +115,8 @@ def test_a_lost_target_relearns_on_the_next_frame() -> None:
     """Every frame fails: each short-term update lands on the next frame, and the first
     frame's rest in flight is brought forward to make room."""
     frames, gt = _sequence(n=7)
-    tracker = MDNetTracker(_params(success_thr=1e9, long_interval=100), seed=0)
+    tracker = MDNetTracker(_params(success_thr=1e9, long_interval=100, fail_update_delay=1),
+                           seed=0)
     tracker.init(frames[0], gt[0])  # its rest would land at 3
     landed = []
     for k in range(1, 7):
@@ -126,7 +127,7 @@ def test_a_lost_target_relearns_on_the_next_frame() -> None:
 
 
 @pytest.mark.parametrize("change", [{"online_update": "later"}, {"update_delay": 0},
-                                    {"fail_update_delay": 0},
+                                    {"fail_update_delay": -1},
                                     {"backbone_runtime": "tensorrt"}])
 def test_bad_settings_say_what_is_allowed(change: dict[str, object]) -> None:
     with pytest.raises(ValueError, match=next(iter(change))):

@@ -239,10 +239,12 @@ class MDNetParams:
     #: of other than maxiter_update iterations (the first frame's rest) lands after
     #: ceil(update_delay * iterations / maxiter_update) frames
     update_delay: int = 5
-    #: the same for the short-term update after a failed frame: the target is lost, so its
-    #: relearning lands on the next frame (joined after that frame's conv pass, so the two
-    #: overlap); a job in flight then is brought forward to land there too
-    fail_update_delay: int = 1
+    #: the same for the short-term update after a failed frame, where it should land sooner
+    #: (a job in flight then is brought forward to land there too); 0 = update_delay. Not
+    #: on in the realtime profile: 1 measured -2.4 [-4.5, -0.7] AUC points against the fast
+    #: profile on 12 paired runs of the train pool's validation split, update_delay alone
+    #: -0.1 [-1.3, +1.3] on the same runs
+    fail_update_delay: int = 0
     #: with deferred updates, this many of the first frame's maxiter_init iterations run in
     #: the background (landing at frame update_delay) instead of inside init
     init_deferred_iters: int | None = None
@@ -341,9 +343,11 @@ class MDNetParams:
         if self.online_update not in ("inline", "deferred"):
             raise ValueError("online_update must be 'inline' or 'deferred', got "
                              f"{self.online_update!r}")
-        for name in ("update_delay", "fail_update_delay"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1 frame, got {getattr(self, name)}")
+        if self.update_delay < 1:
+            raise ValueError(f"update_delay must be >= 1 frame, got {self.update_delay}")
+        if self.fail_update_delay < 0:
+            raise ValueError("fail_update_delay must be >= 0 frames (0 = update_delay), got "
+                             f"{self.fail_update_delay}")
         if self.backbone_runtime not in ("torch", "onnxruntime", "auto"):
             raise ValueError("backbone_runtime must be 'torch', 'onnxruntime' or 'auto', got "
                              f"{self.backbone_runtime!r}")

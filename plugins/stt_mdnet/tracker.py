@@ -6,9 +6,8 @@ one vectorised RoIAlign per sample set; only fc4-fc6 learn online.
 
 With ``online_update="deferred"`` the fine-tuning leaves the frame path: an update triggered on
 frame t trains a copy of fc4-fc6 in a background thread on a snapshot of the sample memory and
-lands (weights and momentum swapped in) on frame t + ``update_delay`` (a short-term update
-after a failed frame: t + ``fail_update_delay``), after that frame's conv pass and before
-its candidates are scored. Landing by
+lands (weights and momentum swapped in) at the start of frame t + ``update_delay`` (a
+short-term update after a failed frame: t + ``fail_update_delay`` where that is set). Landing by
 frame number, never by clock, keeps the boxes identical on every rerun and machine.
 """
 
@@ -376,8 +375,8 @@ class MDNetTracker(Tracker):
         # a job lands update_delay frames after it was asked for per maxiter_update
         # iterations it runs: the first frame's longer rest gets proportionally longer
         delay = max(1, math.ceil(p.update_delay * iters / max(1, p.maxiter_update)))
-        if kind == "short":  # the target is lost: relearning comes first
-            delay = max(1, p.fail_update_delay)
+        if kind == "short" and p.fail_update_delay:  # the target is lost: relearn sooner
+            delay = p.fail_update_delay
         job = _Job(work, self.frame_idx + delay, kind)
         job.head, job.twin, job.opt = head, twin, opt  # type: ignore[attr-defined]
         self._job = job
@@ -388,8 +387,9 @@ class MDNetTracker(Tracker):
         if self._job is None:
             self._start(kind)
             return
-        if kind == "short":  # what is in flight lands early, then the short-term update runs
-            soon = self.frame_idx + max(1, self.params.fail_update_delay)
+        if kind == "short" and self.params.fail_update_delay:
+            # what is in flight lands early, then the short-term update runs
+            soon = self.frame_idx + self.params.fail_update_delay
             self._job.land_at = min(self._job.land_at, soon)
         if self._pending != "short":
             self._pending = kind
@@ -607,13 +607,13 @@ class MDNetTracker(Tracker):
     def update(self, image: np.ndarray) -> tuple[np.ndarray, float]:
         p = self.params
         self.frame_idx += 1
+        self._land()
         self.img_wh = (int(image.shape[1]), int(image.shape[0]))
         wh = self.img_wh
         cands = gen_samples("gaussian", self.target, p.n_samples, self.rng, wh, self.trans,
                             p.scale_f, valid=True, min_size=p.sample_min_size)
         sc = self._scene(self._scene_box(cands, clamp=True), self.target[2:])
         fmap = self._features(image, sc)
-        self._land()  # after the frame's conv pass, which overlaps a job still finishing
         with torch.inference_mode():
             feats = self._pool(fmap, cands, sc)
             with self._autocast():
