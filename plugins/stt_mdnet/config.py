@@ -40,6 +40,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "online_update": "inline",
         "init_deferred_iters": 0,
         "backbone_runtime": "torch",
+        "frame_threads": 0,
     },
     "fast": {
         "collect_mode": "map",       # spec 12.1: training samples from the scoring feature map
@@ -71,6 +72,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "online_update": "inline",
         "init_deferred_iters": 0,
         "backbone_runtime": "torch",
+        "frame_threads": 0,
     },
 }
 #: ``realtime`` = fast, with fine-tuning off the frame path (docs/live.md, "latency budget"):
@@ -81,7 +83,7 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: ~7x slower than fp32 (256 x 864 rows, 1 thread: 78 ms against 11 ms on an AVX-512 CPU
 #: without AVX512-BF16), which made each 15-iteration update cost over a second
 PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=35,
-                            backbone_runtime="auto", mine_bf16="cpu")
+                            backbone_runtime="auto", mine_bf16="cpu", frame_threads=1)
 
 
 def cpu_has_bf16() -> bool:
@@ -251,6 +253,11 @@ class MDNetParams:
     #: the frozen backbone's runtime: "torch", "onnxruntime" or "auto" (ONNX Runtime where
     #: installed, else torch); see stt_backbones.runtime
     backbone_runtime: str | None = None
+    #: torch / ONNX Runtime threads of init and update (0 = the runner's): the realtime
+    #: profile gives the frame path one thread and the background job the other core, since
+    #: a job beside a two-thread frame path stalled its parallel regions (RoIAlign 1.9 ->
+    #: 11.4 ms, features 17 -> 22 ms per frame at 1080p on 2 cores)
+    frame_threads: int | None = None
 
     # --- schedule ------------------------------------------------------------------------
     #: candidate score: "logit" = raw class-1 logit (RT-MDNet's tracker.py), "margin" =
@@ -348,6 +355,9 @@ class MDNetParams:
         if self.fail_update_delay < 0:
             raise ValueError("fail_update_delay must be >= 0 frames (0 = update_delay), got "
                              f"{self.fail_update_delay}")
+        if self.frame_threads < 0:
+            raise ValueError(f"frame_threads must be >= 0 (0 = the runner's), got "
+                             f"{self.frame_threads}")
         if self.backbone_runtime not in ("torch", "onnxruntime", "auto"):
             raise ValueError("backbone_runtime must be 'torch', 'onnxruntime' or 'auto', got "
                              f"{self.backbone_runtime!r}")

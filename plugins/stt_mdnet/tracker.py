@@ -17,7 +17,8 @@ import math
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import cv2
 import numpy as np
@@ -233,15 +234,31 @@ class MDNetTracker(Tracker):
         if p.backbone_runtime != "torch" and not self.net.is_vggm:
             from stt_backbones.runtime import frozen_runner
 
-            self._backbone = frozen_runner(self.net.backbone, p.backbone_runtime,
-                                           channels_last=bool(p.channels_last),
-                                           name=f"mdnet-{p.backbone_id}")
+            with self._frame_threads():  # its session opens with the frame path's threads
+                self._backbone = frozen_runner(self.net.backbone, p.backbone_runtime,
+                                               channels_last=bool(p.channels_last),
+                                               name=f"mdnet-{p.backbone_id}")
         self._job: _Job | None = None
         self._pending: str | None = None
         #: thread CPU seconds of the background updates since the last ``init``
         self.background_cpu_s = 0.0
         #: frame index (0 = the first frame) at which the last weight update landed
         self.weights_frame = 0
+
+    @contextmanager
+    def _frame_threads(self) -> Iterator[None]:
+        """The caller's torch thread count set to ``frame_threads`` for one call, then put
+        back (torch's setting is per thread: a background job keeps its own one)."""
+        want = self.params.frame_threads
+        before = torch.get_num_threads()
+        if not want or want == before:
+            yield
+            return
+        torch.set_num_threads(want)
+        try:
+            yield
+        finally:
+            torch.set_num_threads(before)
 
     # --- geometry --------------------------------------------------------------------------
 
@@ -477,6 +494,10 @@ class MDNetTracker(Tracker):
     # --- first frame -----------------------------------------------------------------------
 
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
+        with self._frame_threads():
+            self._init(image, box)
+
+    def _init(self, image: np.ndarray, box: np.ndarray) -> None:
         p = self.params
         self._drop_job()
         self.background_cpu_s = 0.0
@@ -605,6 +626,10 @@ class MDNetTracker(Tracker):
     # --- later frames ----------------------------------------------------------------------
 
     def update(self, image: np.ndarray) -> tuple[np.ndarray, float]:
+        with self._frame_threads():
+            return self._update(image)
+
+    def _update(self, image: np.ndarray) -> tuple[np.ndarray, float]:
         p = self.params
         self.frame_idx += 1
         self._land()
