@@ -146,3 +146,23 @@ def test_a_longer_job_lands_proportionally_later() -> None:
         landed.append(tracker.weights_frame)
     tracker.close()
     assert landed == [0, 0, 0, 0, 0, 6, 6]
+
+
+def test_frame_threads_apply_to_the_call_only() -> None:
+    """frame_threads=1 runs init/update on one thread and gives the caller's count back."""
+    frames, gt = _sequence(n=3)
+    before = torch.get_num_threads()
+    seen: list[int] = []
+    tracker = MDNetTracker(_params(frame_threads=1), seed=0)
+    conv = tracker._conv
+
+    def spy(x: torch.Tensor) -> torch.Tensor:
+        seen.append(torch.get_num_threads())
+        return conv(x)
+
+    tracker._conv = spy  # type: ignore[method-assign]
+    tracker.init(frames[0], gt[0])
+    tracker.update(frames[1])
+    tracker.close()
+    assert seen and set(seen) == {1}
+    assert torch.get_num_threads() == before
