@@ -62,7 +62,9 @@ def resolve_weights(name: str) -> Path | None:
 
 def load_head(path: Path, backbone_id: str, channels: int) -> dict[str, torch.Tensor]:
     """The head tensors of a file :func:`save_head` wrote, checked against the backbone."""
-    key = f"{path}:{path.stat().st_mtime_ns}:{path.stat().st_size}"
+    # the checks below depend on the backbone too: a file read for one backbone must still
+    # be refused for another (a cache keyed by the file alone skipped them)
+    key = f"{path}:{path.stat().st_mtime_ns}:{path.stat().st_size}:{backbone_id}:{channels}"
     if key in _cache:
         return _cache[key]
     try:
