@@ -36,6 +36,16 @@ def _run(params: OursParams, frames: list[np.ndarray], gt: np.ndarray) -> np.nda
     return np.asarray(out)
 
 
+def _landings(tracker: MDNetTracker, frames: list[np.ndarray]) -> list[int]:
+    """weights_frame after each update on ``frames`` (init done), then close."""
+    landed = []
+    for image in frames:
+        tracker.update(image)
+        landed.append(tracker.weights_frame)
+    tracker.close()
+    return landed
+
+
 def test_first_frame_rest_lands_on_its_frame() -> None:
     frames, gt = _sequence(n=8)
     tracker = MDNetTracker(_params(long_interval=100, success_thr=-1e9), seed=0)
@@ -82,11 +92,7 @@ def test_a_request_while_one_is_in_flight_waits_for_it() -> None:
     frames, gt = _sequence(n=10)
     tracker = MDNetTracker(_params(long_interval=2, success_thr=-1e9), seed=0)
     tracker.init(frames[0], gt[0])
-    landed = []
-    for k in range(1, 10):
-        tracker.update(frames[k])
-        landed.append(tracker.weights_frame)
-    tracker.close()
+    landed = _landings(tracker, frames[1:10])
     # init's job lands at 3 and starts the long-term update asked for on frame 2 -> 6;
     # frame 4's and 6's requests start at 6 -> lands at 9
     assert landed == [0, 0, 3, 3, 3, 6, 6, 6, 9]
@@ -118,12 +124,7 @@ def test_a_lost_target_relearns_on_the_next_frame() -> None:
     tracker = MDNetTracker(_params(success_thr=1e9, long_interval=100, fail_update_delay=1),
                            seed=0)
     tracker.init(frames[0], gt[0])  # its rest would land at 3
-    landed = []
-    for k in range(1, 7):
-        tracker.update(frames[k])
-        landed.append(tracker.weights_frame)
-    tracker.close()
-    assert landed == [0, 2, 3, 4, 5, 6]
+    assert _landings(tracker, frames[1:7]) == [0, 2, 3, 4, 5, 6]
 
 
 @pytest.mark.parametrize("change", [{"online_update": "later"}, {"update_delay": 0},
@@ -140,12 +141,7 @@ def test_a_longer_job_lands_proportionally_later() -> None:
     tracker = MDNetTracker(_params(init_deferred_iters=8, long_interval=100, success_thr=-1e9),
                            seed=0)
     tracker.init(frames[0], gt[0])
-    landed = []
-    for k in range(1, 8):
-        tracker.update(frames[k])
-        landed.append(tracker.weights_frame)
-    tracker.close()
-    assert landed == [0, 0, 0, 0, 0, 6, 6]
+    assert _landings(tracker, frames[1:8]) == [0, 0, 0, 0, 0, 6, 6]
 
 
 def test_frame_threads_apply_to_the_call_only() -> None:

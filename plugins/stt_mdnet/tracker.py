@@ -187,11 +187,14 @@ class _CopyHead:
 
 
 class _Job:
-    """One background fine-tuning run; ``wait`` joins it (and re-raises what it raised)."""
+    """One background fine-tuning run of ``head`` with ``twin`` (a fork of ``opt``);
+    ``wait`` joins it (and re-raises what it raised)."""
 
-    def __init__(self, work: Callable[[], None], land_at: int, kind: str) -> None:
+    def __init__(self, work: Callable[[], None], land_at: int, kind: str, head: _CopyHead,
+                 twin: _SGD, opt: _SGD) -> None:
         self.land_at = land_at
         self.kind = kind
+        self.head, self.twin, self.opt = head, twin, opt
         self.cpu_s = 0.0
         self.error: BaseException | None = None
         self._work = work
@@ -394,9 +397,7 @@ class MDNetTracker(Tracker):
         delay = max(1, math.ceil(p.update_delay * iters / max(1, p.maxiter_update)))
         if kind == "short" and p.fail_update_delay:  # the target is lost: relearn sooner
             delay = p.fail_update_delay
-        job = _Job(work, self.frame_idx + delay, kind)
-        job.head, job.twin, job.opt = head, twin, opt  # type: ignore[attr-defined]
-        self._job = job
+        self._job = _Job(work, self.frame_idx + delay, kind, head, twin, opt)
 
     def _request(self, kind: str) -> None:
         """A long- or short-term update is due: start it now, or once the one in flight lands
@@ -410,6 +411,18 @@ class MDNetTracker(Tracker):
             self._job.land_at = min(self._job.land_at, soon)
         if self._pending != "short":
             self._pending = kind
+
+    def _fine_tune(self, kind: str) -> None:
+        """A short-term ("short": the last n_frames_short positives) or long-term ("long")
+        update: inline, or requested from the background under online_update=deferred."""
+        p = self.params
+        if p.online_update == "deferred":
+            self._request(kind)
+            return
+        last = p.n_frames_short if kind == "short" else None
+        self._train(self.opt_update, self.pos_mem.flat, self.neg_mem.flat, p.maxiter_update,
+                    self.pos_mem.rows(last), self.neg_mem.rows())
+        self.weights_frame = self.frame_idx
 
     def _start(self, kind: str) -> None:
         p = self.params
@@ -427,8 +440,8 @@ class MDNetTracker(Tracker):
         job.wait()
         self._job = None
         self.background_cpu_s += job.cpu_s
-        job.head.load_into(self.net)  # type: ignore[attr-defined]
-        job.opt.adopt(job.twin)  # type: ignore[attr-defined]
+        job.head.load_into(self.net)
+        job.opt.adopt(job.twin)
         self.weights_frame = self.frame_idx
         if self._pending is not None:
             kind, self._pending = self._pending, None
@@ -657,24 +670,11 @@ class MDNetTracker(Tracker):
 
         if success and self.frame_idx % max(1, p.collect_interval) == 0:
             self._collect(image, fmap, sc, cands, feats)
-        deferred = p.online_update == "deferred"
         if not success:
             if (self.fail_run - 1) % max(1, p.fail_update_interval) == 0:
-                # short-term update: recent positives only
-                if deferred:
-                    self._request("short")
-                else:
-                    self._train(self.opt_update, self.pos_mem.flat, self.neg_mem.flat,
-                                p.maxiter_update, self.pos_mem.rows(p.n_frames_short),
-                                self.neg_mem.rows())
-                    self.weights_frame = self.frame_idx
-        elif self.frame_idx % p.long_interval == 0:  # long-term update
-            if deferred:
-                self._request("long")
-            else:
-                self._train(self.opt_update, self.pos_mem.flat, self.neg_mem.flat,
-                            p.maxiter_update, self.pos_mem.rows(), self.neg_mem.rows())
-                self.weights_frame = self.frame_idx
+                self._fine_tune("short")  # short-term update: recent positives only
+        elif self.frame_idx % p.long_interval == 0:
+            self._fine_tune("long")
         return result, score
 
     def _collect(self, image: np.ndarray, fmap: torch.Tensor, sc: _Scene,
