@@ -30,6 +30,7 @@ import torch
 
 from stt_bench import load_dataset
 from stt_bench.contract import track_frames
+from stt_bench.contract.tracker import close_tracker
 from stt_bench.registry import default_registry
 
 DEFAULT_VARIANTS = ["ours=ours", "ours-rt=ours:profile=realtime", "rtmdnet=rtmdnet",
@@ -103,9 +104,7 @@ def main(argv: list[str] | None = None) -> int:
                 try:
                     out = track_frames(tracker, frames, gt[0])
                 finally:
-                    close = getattr(tracker, "close", None)
-                    if callable(close):
-                        close()
+                    close_tracker(tracker)
                 inits[label].append(float(out.times[0]))
                 later[label].extend(out.times[1:].tolist())
                 background[label] += float(getattr(tracker, "background_cpu_s", 0.0) or 0.0)
