@@ -69,3 +69,24 @@ def test_the_untrained_head_stays_when_training_did_not_win(tmp_path: Path) -> N
     assert card["files"]["mobilenetv2-14-s8"] == "random"
     assert "untrained head ships" in card["backbones"]["mobilenetv2-14-s8"]["why"]
     assert not list(wdir.glob("*.pt"))
+
+
+def test_training_curves_prints_each_checkpoint_and_draws_one_panel_per_variant(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import importlib.util
+
+    script = Path(__file__).resolve().parent.parent / "benchmarks" / "training_curves.py"
+    spec = importlib.util.spec_from_file_location("training_curves", script)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    run = _run(tmp_path, gain=-0.02)
+    out = tmp_path / "curves.png"
+    assert mod.main([f"ours={run}", "--out", str(out)]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ours")]
+    # one row per judged checkpoint: the difference is trained - untrained on the same runs
+    assert [r.split("|")[3].strip() for r in rows] == ["500", "1000"]
+    assert rows[1].split("|")[8].strip().startswith("-1.5")  # seeds 0, 1: -2 and -1 points
+    assert out.stat().st_size > 0
+    with pytest.raises(SystemExit, match="eval_runs.csv"):
+        mod.main([f"ours={tmp_path / 'missing.pt'}"])
