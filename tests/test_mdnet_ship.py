@@ -8,6 +8,8 @@ from pathlib import Path
 import pytest
 from stt_mdnet.ship import judge_run, ship
 
+from tests.conftest import benchmark_module
+
 
 def _run(tmp_path: Path, gain: float) -> Path:
     run = tmp_path / "run" / "ours.pt"
@@ -73,13 +75,7 @@ def test_the_untrained_head_stays_when_training_did_not_win(tmp_path: Path) -> N
 
 def test_training_curves_prints_each_checkpoint_and_draws_one_panel_per_variant(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    import importlib.util
-
-    script = Path(__file__).resolve().parent.parent / "benchmarks" / "training_curves.py"
-    spec = importlib.util.spec_from_file_location("training_curves", script)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = benchmark_module("training_curves")
     run = _run(tmp_path, gain=-0.02)
     out = tmp_path / "curves.png"
     assert mod.main([f"ours={run}", "--out", str(out)]) == 0

@@ -7,7 +7,6 @@ The script's figures go into the evidence notes, so its pairing rules are tested
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -15,19 +14,14 @@ import pytest
 
 from stt_bench.evaluation import sequence_curves
 from stt_bench.results.store import ResultStore
+from tests.conftest import benchmark_module
 from tests.test_datasets_otb import gt_rows, write_seq
 
-REPO = Path(__file__).resolve().parent.parent
 N = 6
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("paired_seeds",
-                                                  REPO / "benchmarks" / "paired_seeds.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return benchmark_module("paired_seeds")
 
 
 def _gt() -> np.ndarray:
