@@ -419,17 +419,21 @@ class MDNetTracker(Tracker):
         if p.online_update == "deferred":
             self._request(kind)
             return
-        last = p.n_frames_short if kind == "short" else None
         self._train(self.opt_update, self.pos_mem.flat, self.neg_mem.flat, p.maxiter_update,
-                    self.pos_mem.rows(last), self.neg_mem.rows())
+                    *self._update_rows(kind))
         self.weights_frame = self.frame_idx
 
+    def _update_rows(self, kind: str) -> tuple[torch.Tensor, torch.Tensor]:
+        """The memory rows an update trains on: a short-term one only the last n_frames_short
+        frames' positives, a long-term one all of them; every kept negative either way."""
+        last = self.params.n_frames_short if kind == "short" else None
+        return self.pos_mem.rows(last), self.neg_mem.rows()
+
     def _start(self, kind: str) -> None:
-        p = self.params
-        last = p.n_frames_short if kind == "short" else None
-        pos = self.pos_mem.flat[self.pos_mem.rows(last)]  # gathered now: the ring moves on
-        neg = self.neg_mem.flat[self.neg_mem.rows()]
-        self._defer(kind, self.opt_update, pos, neg, p.maxiter_update)
+        pos_rows, neg_rows = self._update_rows(kind)
+        pos = self.pos_mem.flat[pos_rows]  # gathered now: the ring moves on
+        neg = self.neg_mem.flat[neg_rows]
+        self._defer(kind, self.opt_update, pos, neg, self.params.maxiter_update)
 
     def _land(self) -> None:
         """Swap in the background job's weights when its frame has come (waiting if the job
