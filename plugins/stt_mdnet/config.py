@@ -39,6 +39,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "channels_last": False,
         "online_update": "inline",
         "init_deferred_iters": 0,
+        "init_deferred_scenes": False,
         "backbone_runtime": "torch",
         "frame_threads": 0,
     },
@@ -71,6 +72,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "channels_last": True,
         "online_update": "inline",
         "init_deferred_iters": 0,
+        "init_deferred_scenes": False,
         "backbone_runtime": "torch",
         "frame_threads": 0,
     },
@@ -250,6 +252,14 @@ class MDNetParams:
     #: with deferred updates, this many of the first frame's maxiter_init iterations run in
     #: the background (landing at frame update_delay) instead of inside init
     init_deferred_iters: int | None = None
+    #: with deferred first-frame iterations, also leave the backbone passes of the jittered
+    #: scenes and the replicate crops to that background job: init pools and trains on the
+    #: plain scene's samples only, and the job trains on all of them and refits the box
+    #: regressor, landing both together
+    init_deferred_scenes: bool | None = None
+    #: frames after the first at which the first frame's background job lands (0 =
+    #: update_delay scaled by its iterations, as any job)
+    init_update_delay: int = 0
     #: the frozen backbone's runtime: "torch", "onnxruntime" or "auto" (ONNX Runtime where
     #: installed, else torch); see stt_backbones.runtime
     backbone_runtime: str | None = None
@@ -352,6 +362,9 @@ class MDNetParams:
                              f"{self.online_update!r}")
         if self.update_delay < 1:
             raise ValueError(f"update_delay must be >= 1 frame, got {self.update_delay}")
+        if self.init_update_delay < 0:
+            raise ValueError("init_update_delay must be >= 0 frames (0 = scaled update_delay), "
+                             f"got {self.init_update_delay}")
         if self.fail_update_delay < 0:
             raise ValueError("fail_update_delay must be >= 0 frames (0 = update_delay), got "
                              f"{self.fail_update_delay}")

@@ -190,13 +190,16 @@ class _Job:
     """One background fine-tuning run of ``head`` with ``twin`` (a fork of ``opt``);
     ``wait`` joins it (and re-raises what it raised)."""
 
-    def __init__(self, work: Callable[[], None], land_at: int, kind: str, head: _CopyHead,
+    def __init__(self, work: Callable[[_Job], None], land_at: int, kind: str, head: _CopyHead,
                  twin: _SGD, opt: _SGD) -> None:
         self.land_at = land_at
         self.kind = kind
         self.head, self.twin, self.opt = head, twin, opt
         self.cpu_s = 0.0
         self.error: BaseException | None = None
+        #: what the job hands over besides the head, run on the frame it lands (the first
+        #: frame's job: its bounding-box regressor fitted on every scene's samples)
+        self.on_land: list[Callable[[], None]] = []
         self._work = work
         self.thread = threading.Thread(target=self._run, daemon=True, name=f"mdnet-{kind}")
         self.thread.start()
@@ -205,7 +208,7 @@ class _Job:
         torch.set_num_threads(1)  # per thread: the frame path keeps its own thread count
         start = time.thread_time()
         try:
-            self._work()
+            self._work(self)
         except BaseException as exc:  # noqa: BLE001 - re-raised on the frame it lands
             self.error = exc
         finally:
@@ -378,10 +381,13 @@ class MDNetTracker(Tracker):
     # --- background updates (online_update="deferred") -------------------------------------
 
     def _defer(self, kind: str, opt: _SGD, pos: torch.Tensor, neg: torch.Tensor,
-               iters: int) -> None:
+               iters: int, prepare: Callable[[_Job], tuple[torch.Tensor, torch.Tensor]]
+               | None = None, land_after: int = 0) -> None:
         """Start fine-tuning a copy of the head on ``pos`` / ``neg`` (snapshots) in the
         background; it lands at frame ``frame_idx + update_delay`` (scaled by its iterations
-        against maxiter_update)."""
+        against maxiter_update), or ``land_after`` frames on where that is given.
+        ``prepare(job)``, when given, runs first in the job and returns the tables to train
+        on instead (the first frame's deferred feature passes)."""
         p = self.params
         rng = np.random.default_rng(int(self.rng.integers(2 ** 63)))
         gen = torch.Generator().manual_seed(int(self.rng.integers(2 ** 63)))
@@ -389,14 +395,17 @@ class MDNetTracker(Tracker):
         # the optimiser's groups are (fc4 + fc5, lr) and (fc6, lr * lr_mult_fc6), in that order
         twin = opt.fork([(head.params[:4], opt.groups[0][1]), (head.params[4:], opt.groups[1][1])])
 
-        def work() -> None:
-            self._train(twin, pos, neg, iters, head=head, rng=rng)
+        def work(job: _Job) -> None:
+            tables = prepare(job) if prepare is not None else (pos, neg)
+            self._train(twin, *tables, iters, head=head, rng=rng)
 
         # a job lands update_delay frames after it was asked for per maxiter_update
         # iterations it runs: the first frame's longer rest gets proportionally longer
         delay = max(1, math.ceil(p.update_delay * iters / max(1, p.maxiter_update)))
         if kind == "short" and p.fail_update_delay:  # the target is lost: relearn sooner
             delay = p.fail_update_delay
+        if land_after:
+            delay = land_after
         self._job = _Job(work, self.frame_idx + delay, kind, head, twin, opt)
 
     def _request(self, kind: str) -> None:
@@ -446,6 +455,8 @@ class MDNetTracker(Tracker):
         self.background_cpu_s += job.cpu_s
         job.head.load_into(self.net)
         job.opt.adopt(job.twin)
+        for hand_over in job.on_land:
+            hand_over()
         self.weights_frame = self.frame_idx
         if self._pending is not None:
             kind, self._pending = self._pending, None
@@ -551,37 +562,28 @@ class MDNetTracker(Tracker):
         picks = {name: self._pick_pairs(len(arr), len(scenes), n)
                  for name, arr, n in (("pos", pos, p.n_pos_init), ("neg", neg, p.n_neg_init),
                                       ("bb", bb, p.n_bbreg))}
-        feats: dict[str, list[torch.Tensor]] = {"pos": [], "neg": [], "bb": []}
-        boxes_bb: list[np.ndarray] = []
-        for k, sc in enumerate(scenes):
-            fmap = self._features(image, sc)
-            with torch.no_grad():
-                for name, arr in (("pos", pos), ("neg", neg), ("bb", bb)):
-                    sel = picks[name][1][picks[name][0] == k]
-                    feats[name].append(self._pool(fmap, arr[sel], sc))
-                    if name == "bb":
-                        boxes_bb.append(arr[sel])
-        rep = self._replicates(image, target) if p.n_replicates > 0 else None
-        pos_f = torch.cat(feats["pos"] + ([rep[0]] if rep else []))
-        neg_f = torch.cat(feats["neg"] + ([rep[1]] if rep else []))
-        bb_f = torch.cat(feats["bb"] + ([rep[2]] if rep else []))
-        bb_boxes = np.concatenate(boxes_bb + ([rep[3]] if rep else []))
-        if len(bb_boxes) > p.n_bbreg:
-            keep = self.rng.permutation(len(bb_boxes))[:p.n_bbreg]
-            bb_f, bb_boxes = bb_f[torch.from_numpy(keep)], bb_boxes[keep]
-
         self.opt_init = self._make_optimizer(p.lr_init)
         self.opt_update = self._make_optimizer(p.lr_update)
         later = min(max(0, p.init_deferred_iters), p.maxiter_init) \
             if p.online_update == "deferred" else 0
-        self._train(self.opt_init, pos_f, neg_f, p.maxiter_init - later)
-        self.frame_idx = 0
-        if later:  # the rest of the first frame's training, off the frame path
-            self._defer("init", self.opt_init, pos_f, neg_f, later)
-
+        samples = {"pos": pos, "neg": neg, "bb": bb}
         self.bbreg = BBoxRegressor(p.bbreg_ridge, p.overlap_bbreg, p.scale_bbreg)
-        if p.bbreg and len(bb_boxes) > 1:
-            self.bbreg.fit(bb_f, bb_boxes, target)
+        if later and p.init_deferred_scenes:
+            pos_f, neg_f = self._init_split(image, target, scenes, samples, picks, later)
+        else:
+            parts = [self._scene_samples(self._features(image, sc), sc, k, samples, picks)
+                     for k, sc in enumerate(scenes)]
+            rep = self._replicates(image, target) if p.n_replicates > 0 else None
+            pos_f, neg_f, bb_f, bb_boxes = self._join(parts, rep)
+            if len(bb_boxes) > p.n_bbreg:
+                keep = self.rng.permutation(len(bb_boxes))[:p.n_bbreg]
+                bb_f, bb_boxes = bb_f[torch.from_numpy(keep)], bb_boxes[keep]
+            self._train(self.opt_init, pos_f, neg_f, p.maxiter_init - later)
+            self.frame_idx = 0
+            if later:  # the rest of the first frame's training, off the frame path
+                self._defer("init", self.opt_init, pos_f, neg_f, later)
+            if p.bbreg and len(bb_boxes) > 1:
+                self.bbreg.fit(bb_f, bb_boxes, target)
 
         dim = self.net.in_dim
         self.pos_mem = _Bank(p.n_frames_long, max(p.n_pos_update, p.n_pos_memory_init), dim)
@@ -601,9 +603,79 @@ class MDNetTracker(Tracker):
             np.arange(min(n, want))
         return flat // max(n, 1), flat % max(n, 1)
 
+    @torch.no_grad()
+    def _scene_samples(self, fmap: torch.Tensor, sc: _Scene, k: int,
+                       samples: dict[str, np.ndarray],
+                       picks: dict[str, tuple[np.ndarray, np.ndarray]]
+                       ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, np.ndarray]:
+        """Features of the first frame's (sample, scene) pairs that fell on scene ``k``:
+        positives, negatives, regression samples and those samples' boxes."""
+        sel = {name: picks[name][1][picks[name][0] == k] for name in samples}
+        out = [self._pool(fmap, samples[name][sel[name]], sc) for name in ("pos", "neg", "bb")]
+        return out[0], out[1], out[2], samples["bb"][sel["bb"]]
+
+    @staticmethod
+    def _join(parts: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor, np.ndarray]],
+              rep: tuple[torch.Tensor, torch.Tensor, torch.Tensor, np.ndarray] | None
+              ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, np.ndarray]:
+        """The per-scene sample sets (and the replicates' last) as one set each."""
+        every = parts + ([rep] if rep else [])
+        return (torch.cat([e[0] for e in every]), torch.cat([e[1] for e in every]),
+                torch.cat([e[2] for e in every]), np.concatenate([e[3] for e in every]))
+
+    def _init_split(self, image: np.ndarray, target: np.ndarray, scenes: list[_Scene],
+                    samples: dict[str, np.ndarray],
+                    picks: dict[str, tuple[np.ndarray, np.ndarray]], later: int
+                    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The first frame with its feature passes split (``init_deferred_scenes``): the
+        plain scene's samples are pooled, trained on and fitted inline; the jittered scenes
+        and the replicate crops (cropped here, so the job never holds the frame) are run
+        through the backbone by the background job, which then trains ``later`` iterations
+        on every sample and refits the box regressor, both landing together. Returns the
+        inline positive / negative tables (the sample memory starts from them)."""
+        p = self.params
+        crops = [self._crop(image, sc) for sc in scenes]
+        plan = self._replicate_plan(image, target) if p.n_replicates > 0 else None
+        first = self._scene_samples(self._conv(self._to_tensor(crops[:1])), scenes[0], 0,
+                                    samples, picks)
+        pos0, neg0, bb0, bb_boxes0 = first
+        self._train(self.opt_init, pos0, neg0, p.maxiter_init - later)
+        if p.bbreg and len(bb_boxes0) > 1:
+            self.bbreg.fit(bb0, bb_boxes0, target)
+        sub_rng = np.random.default_rng(int(self.rng.integers(2 ** 63)))
+
+        def prepare(job: _Job) -> tuple[torch.Tensor, torch.Tensor]:
+            with torch.no_grad():
+                parts = [first] + [
+                    self._scene_samples(self._conv(self._to_tensor([crop])), sc, k, samples,
+                                        picks)
+                    for k, (crop, sc) in enumerate(zip(crops, scenes, strict=True)) if k]
+            rep = self._replicate_features(plan) if plan is not None else None
+            pos_f, neg_f, bb_f, bb_boxes = self._join(parts, rep)
+            if len(bb_boxes) > p.n_bbreg:
+                keep = sub_rng.permutation(len(bb_boxes))[:p.n_bbreg]
+                bb_f, bb_boxes = bb_f[torch.from_numpy(keep)], bb_boxes[keep]
+            if p.bbreg and len(bb_boxes) > 1:
+                reg = BBoxRegressor(p.bbreg_ridge, p.overlap_bbreg, p.scale_bbreg)
+                reg.fit(bb_f, bb_boxes, target)
+                job.on_land.append(lambda: setattr(self, "bbreg", reg))
+            return pos_f, neg_f
+
+        self.frame_idx = 0
+        self._defer("init", self.opt_init, pos0, neg0, later, prepare=prepare,
+                    land_after=p.init_update_delay)
+        return pos0, neg0
+
     def _replicates(self, image: np.ndarray, target: np.ndarray
                     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, np.ndarray]:
         """RT's extra first-frame crops: shifted / scaled copies at one fixed size, batched."""
+        return self._replicate_features(self._replicate_plan(image, target))
+
+    def _replicate_plan(self, image: np.ndarray, target: np.ndarray
+                        ) -> tuple[list[np.ndarray], list[_Scene], list[np.ndarray],
+                                   list[np.ndarray], list[np.ndarray]]:
+        """The replicates' crops, scenes and (pos, neg, regression) sample boxes: every draw
+        from the tracker's stream, in RT's order; no backbone pass."""
         p = self.params
         n = p.n_replicates
         size = int(p.img_size * p.replicate_pad)
@@ -612,33 +684,43 @@ class MDNetTracker(Tracker):
         scale = p.replicate_scale_base ** np.clip(self.rng.standard_normal(n), -2, 2)
         centre = target[:2] + target[2:] / 2
         crops, scenes = [], []
-        pos_l, neg_l, bb_l, bbox_l = [], [], [], []
+        pos_l, neg_l, bb_l = [], [], []
         wh = self.img_wh
-        for i in range(n):  # n small crops; the conv pass below is one batch
+        for i in range(n):  # n small crops; the conv pass is one batch
             span = target[2:] * p.replicate_pad * scale[i]
             sc = _Scene(centre + shift[i] - span / 2, np.array([size, size]) / span,
                         (size, size))
             scenes.append(sc)
             crops.append(self._crop(image, sc))
-        with torch.no_grad():
-            fmaps = self._conv(self._to_tensor(crops))
-            for i, sc in enumerate(scenes):
-                ps = gen_samples("gaussian", target, p.replicate_n_pos, self.rng, wh,
-                                 p.trans_pos, p.scale_pos, overlap=p.overlap_pos_init,
-                                 min_size=p.sample_min_size)
-                ns = gen_samples("uniform", target, p.replicate_n_neg, self.rng, wh,
-                                 p.replicate_trans_neg, p.scale_neg_init, p.aspect_neg_init,
-                                 overlap=p.overlap_neg_init, min_size=p.sample_min_size)
-                bs = gen_samples("uniform", target, p.replicate_n_bbreg, self.rng, wh,
-                                 p.trans_bbreg, p.scale_bbreg_gen, p.aspect_bbreg,
-                                 overlap=p.overlap_bbreg, scale_range=p.scale_bbreg,
-                                 min_size=p.sample_min_size)
-                fm = fmaps[i:i + 1]
-                pos_l.append(self._pool(fm, ps, sc))
-                neg_l.append(self._pool(fm, ns, sc))
-                bb_l.append(self._pool(fm, bs, sc))
-                bbox_l.append(bs)
-        return torch.cat(pos_l), torch.cat(neg_l), torch.cat(bb_l), np.concatenate(bbox_l)
+        for _ in range(n):
+            pos_l.append(gen_samples("gaussian", target, p.replicate_n_pos, self.rng, wh,
+                                     p.trans_pos, p.scale_pos, overlap=p.overlap_pos_init,
+                                     min_size=p.sample_min_size))
+            neg_l.append(gen_samples("uniform", target, p.replicate_n_neg, self.rng, wh,
+                                     p.replicate_trans_neg, p.scale_neg_init,
+                                     p.aspect_neg_init, overlap=p.overlap_neg_init,
+                                     min_size=p.sample_min_size))
+            bb_l.append(gen_samples("uniform", target, p.replicate_n_bbreg, self.rng, wh,
+                                    p.trans_bbreg, p.scale_bbreg_gen, p.aspect_bbreg,
+                                    overlap=p.overlap_bbreg, scale_range=p.scale_bbreg,
+                                    min_size=p.sample_min_size))
+        return crops, scenes, pos_l, neg_l, bb_l
+
+    @torch.no_grad()
+    def _replicate_features(self, plan: tuple[list[np.ndarray], list[_Scene],
+                                              list[np.ndarray], list[np.ndarray],
+                                              list[np.ndarray]]
+                            ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, np.ndarray]:
+        """The replicates' features: one batched backbone pass, then each crop's samples."""
+        crops, scenes, pos_l, neg_l, bb_l = plan
+        fmaps = self._conv(self._to_tensor(crops))
+        pooled: list[list[torch.Tensor]] = [[], [], []]
+        for i, sc in enumerate(scenes):
+            fm = fmaps[i:i + 1]
+            for out, boxes in zip(pooled, (pos_l[i], neg_l[i], bb_l[i]), strict=True):
+                out.append(self._pool(fm, boxes, sc))
+        return (torch.cat(pooled[0]), torch.cat(pooled[1]), torch.cat(pooled[2]),
+                np.concatenate(bb_l))
 
     # --- later frames ----------------------------------------------------------------------
 
