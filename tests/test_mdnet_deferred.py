@@ -162,3 +162,40 @@ def test_frame_threads_apply_to_the_call_only() -> None:
     tracker.close()
     assert seen and set(seen) == {1}
     assert torch.get_num_threads() == before
+
+
+def test_split_first_frame_leaves_the_other_passes_to_the_job() -> None:
+    """init_deferred_scenes: init runs the backbone on the plain scene only; the job runs the
+    6 jittered scenes and the replicate batch, and its box regressor lands with its head."""
+    frames, gt = _sequence(n=6)
+    tracker = MDNetTracker(_params(init_deferred_scenes=True, init_update_delay=4,
+                                   long_interval=100, success_thr=-1e9), seed=0)
+    conv = tracker._conv
+    calls: list[str] = []
+
+    def spy(x: torch.Tensor) -> torch.Tensor:
+        calls.append(threading.current_thread().name)
+        return conv(x)
+
+    tracker._conv = spy  # type: ignore[method-assign]
+    tracker.init(frames[0], gt[0])
+    inline = [c for c in calls if not c.startswith("mdnet-")]
+    assert len(inline) == 1
+    first_bbreg = tracker.bbreg
+    assert _landings(tracker, frames[1:6]) == [0, 0, 0, 4, 4]
+    in_job = [c for c in calls if c == "mdnet-init"]
+    assert len(in_job) == 7  # 6 jittered scenes + 1 batch of replicates
+    assert tracker.bbreg is not first_bbreg and tracker.bbreg.weight is not None
+
+
+def test_split_first_frame_reruns_give_the_same_boxes() -> None:
+    frames, gt = _sequence(n=12)
+    params = _params(init_deferred_scenes=True, init_update_delay=3)
+    first = _run(params, frames, gt)
+    assert np.array_equal(first, _run(params, frames, gt))
+    assert not np.array_equal(first, _run(_params(), frames, gt))
+
+
+def test_init_update_delay_must_not_be_negative() -> None:
+    with pytest.raises(ValueError, match="init_update_delay"):
+        OursParams(init_update_delay=-1)
