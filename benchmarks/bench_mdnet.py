@@ -15,11 +15,13 @@ the first variant with a bootstrap 95 % interval (10,000 resamples of the runs, 
 
 ``--variant LABEL=PROFILE[:key=value,key=value]`` adds a variant with its own overrides (e.g.
 ``--variant fast-old=fast:maxiter_update=10,mine_bf16=false``); without it the variants are
-the ``--profiles``.
+the ``--profiles``. ``--baselines csrt`` (the default) times those registered trackers on the
+same frames in the same run, and the last lines give every FPS as a ratio to the first
+variant's.
 
     .venv/bin/python benchmarks/bench_mdnet.py [--threads 2] [--profiles fast,faithful]
         [--variant ...] [--seeds 0,1,2] [--weights ours] [--frames 0]
-        [--sequences Couple,Crossing] [--set key=value ...]
+        [--sequences Couple,Crossing] [--set key=value ...] [--baselines csrt]
 """
 
 from __future__ import annotations
@@ -79,12 +81,19 @@ def sequences(names: list[str] | None, max_frames: int) -> list[tuple[str, list,
     return out
 
 
-def run(params: OursParams, frames: list[np.ndarray], gt: np.ndarray, seed: int
+def run(params: OursParams | str, frames: list[np.ndarray], gt: np.ndarray, seed: int
         ) -> tuple[float, float, float, float]:
-    """(AUC, FPS with the first frame, first-frame seconds, FPS of the later frames)."""
-    from stt_mdnet.tracker import MDNetTracker
+    """(AUC, FPS with the first frame, first-frame seconds, FPS of the later frames) of an
+    MDNet variant, or of the registered tracker named ``params`` (a baseline)."""
+    if isinstance(params, str):
+        from stt_bench.registry import default_registry
 
-    boxes, t_init, t_frame = run_frames(MDNetTracker(params, seed=seed), frames, gt[0])
+        tracker = default_registry().make_tracker(params, {}, seed)
+    else:
+        from stt_mdnet.tracker import MDNetTracker
+
+        tracker = MDNetTracker(params, seed=seed)
+    boxes, t_init, t_frame = run_frames(tracker, frames, gt[0])
     later = t_frame * (len(frames) - 1)
     fps_later = (len(frames) - 1) / max(later, 1e-9)
     return sequence_auc(boxes, gt), len(frames) / (t_init + later), t_init, fps_later
@@ -131,11 +140,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sequences", default="")
     ap.add_argument("--seeds", default="0", help="comma-separated tracker seeds")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--baselines", default="csrt",
+                    help="registered trackers timed beside the variants ('' = none)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     spec = TrackerSpec(name="ours", factory=lambda p, s: None, params=OursParams)  # type: ignore
     overrides = dict(kv.split("=", 1) for kv in args.set)
     variants = parse_variants(args.profiles, args.variant)
+    baselines = [b for b in args.baselines.split(",") if b]
     seeds = [int(s) for s in args.seeds.split(",") if s]
     seqs = sequences([s for s in args.sequences.split(",") if s], args.frames)
     print(f"threads={args.threads} weights={args.weights} frames={SIZE[0]}x{SIZE[1]} "
@@ -144,9 +156,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"variant {label}: profile={prof} {sets}")
     print(f"calibration: conv1-3 fp32 on 263x263 = {calibrate(args.threads):.1f} ms "
           "(26.2 ms unloaded, 2 threads, spec section 12)")
-    rows: dict[str, list[tuple[float, float, float, float]]] = {v[0]: [] for v in variants}
+    labels = [v[0] for v in variants] + baselines
+    rows: dict[str, list[tuple[float, float, float, float]]] = {label: [] for label in labels}
     head = "".join(f" | {label + ' AUC':>13s} {'FPS':>6s} {'init s':>6s} {'FPS>1':>6s}"
-                   for label, _, _ in variants)
+                   for label in labels)
     print(f"{'sequence':14s} {'seed':>4s} {'frames':>6s}{head}")
     for name, frames, gt in seqs:
         for seed in seeds:
@@ -157,19 +170,27 @@ def main(argv: list[str] | None = None) -> int:
                 r = run(params, frames, gt, seed)
                 rows[label].append(r)
                 cells += f" | {r[0]:13.3f} {r[1]:6.1f} {r[2]:6.2f} {r[3]:6.1f}"
+            for label in baselines:
+                r = run(label, frames, gt, seed)
+                rows[label].append(r)
+                cells += f" | {r[0]:13.3f} {r[1]:6.1f} {r[2]:6.2f} {r[3]:6.1f}"
             print(f"{name:14s} {seed:4d} {len(frames):6d}{cells}", flush=True)
     cells = ""
-    for label, _, _ in variants:
+    for label in labels:
         a = np.asarray(rows[label])
         cells += (f" | {a[:, 0].mean():13.3f} {a[:, 1].mean():6.1f} {a[:, 2].mean():6.2f} "
                   f"{a[:, 3].mean():6.1f}")
     print(f"{'mean':14s} {'':4s} {'':6s}{cells}")
     ref = variants[0][0]
     base = np.asarray(rows[ref])[:, 0]
-    for label, _, _ in variants[1:]:
+    for label in labels[1:]:
         d, lo, hi = bootstrap_difference(base - np.asarray(rows[label])[:, 0])
         print(f"AUC {ref} - {label}: {100 * d:+.1f} points, 95 % CI [{100 * lo:+.1f}, "
               f"{100 * hi:+.1f}] over {len(base)} paired runs")
+    ref_fps = np.asarray(rows[ref])[:, 1].mean()
+    for label in labels[1:]:
+        fps = np.asarray(rows[label])[:, 1].mean()
+        print(f"FPS {label} / {ref}: {fps / ref_fps:.2f}x ({fps:.1f} against {ref_fps:.1f})")
     print(f"calibration after: {calibrate(args.threads):.1f} ms")
     return 0
 
