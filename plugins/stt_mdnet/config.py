@@ -40,8 +40,11 @@ PROFILES: dict[str, dict[str, Any]] = {
         "online_update": "inline",
         "init_deferred_iters": 0,
         "init_deferred_scenes": False,
+        "init_update_delay": 0,
+        "max_scene": 0,
         "backbone_runtime": "torch",
         "frame_threads": 0,
+        "backbone_stride": 8,
     },
     "fast": {
         "collect_mode": "map",       # spec 12.1: training samples from the scoring feature map
@@ -73,19 +76,29 @@ PROFILES: dict[str, dict[str, Any]] = {
         "online_update": "inline",
         "init_deferred_iters": 0,
         "init_deferred_scenes": False,
+        "init_update_delay": 0,
+        "max_scene": 0,
         "backbone_runtime": "torch",
         "frame_threads": 0,
+        "backbone_stride": 8,
     },
 }
 #: ``realtime`` = fast, with fine-tuning off the frame path (docs/live.md, "latency budget"):
-#: updates train in a background thread and land update_delay frames later, the first frame
-#: trains part of its iterations inline and the rest in the background, and the frozen
-#: backbone runs in ONNX Runtime where it is installed (torch otherwise). It ranks the hard
-#: negatives in bf16 only where the CPU computes bf16 natively: emulated, the ranking pass is
-#: ~7x slower than fp32 (256 x 864 rows, 1 thread: 78 ms against 11 ms on an AVX-512 CPU
-#: without AVX512-BF16), which made each 15-iteration update cost over a second
+#: updates train in a background thread and land update_delay frames later; the first frame
+#: runs the backbone on its plain scene only and trains 15 of its iterations inline, and the
+#: background job pools the jittered scenes and replicates, trains the other 35 and refits
+#: the box regressor, landing at frame 30; the frozen backbone runs in ONNX Runtime where it
+#: is installed (torch otherwise), at output stride 16 (half stride 8's time on a ~300 px
+#: scene, and a smaller map to pool from). Hard negatives are ranked in bf16 only where the
+#: CPU computes bf16 natively: emulated, the ranking pass is ~7x slower than fp32 (256 x 864
+#: rows, 1 thread: 78 ms against 11 ms on an AVX-512 CPU without AVX512-BF16). On the train
+#: pool's validation split (30 paired runs against fast, seeds 0-4): stride 16 alone -1.6
+#: [-3.6, +0.1] AUC points (stride 8 -1.3 [-2.7, +0.1]), the split first frame -2.6 [-4.6,
+#: -0.8]; update_delay 10 or 128 candidates cost more (docs/live.md)
 PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=35,
-                            backbone_runtime="auto", mine_bf16="cpu", frame_threads=1)
+                            init_deferred_scenes=True, init_update_delay=15,
+                            backbone_runtime="auto", mine_bf16="cpu", frame_threads=1,
+                            backbone_stride=16)
 
 
 def cpu_has_bf16() -> bool:
@@ -112,8 +125,9 @@ class MDNetParams:
     #: 14 = 96 ch (stride 16 unless dilated)
     backbone_blocks: int = 14
     #: MobileNetV2's output stride cap: the blocks past it dilate instead (a denser map
-    #: for the RoIAlign); 16 or 32 = no dilation for blocks <= 14
-    backbone_stride: int = 8
+    #: for the RoIAlign); 16 or 32 = no dilation for blocks <= 14 (the realtime profile's:
+    #: half the backbone time of 8 on a ~300 px scene)
+    backbone_stride: int | None = None
     #: MobileNetV2 features are multiplied by this: the online learning rates were set for
     #: VGG-M's RoI features, whose norm is ~70x that of unscaled MobileNetV2 ones. With
     #: untrained fc layers (otb-sample, seeds 0-2): 30 -> 40.4 % AUC, 70 -> 46.4, 150 -> 49.6,
@@ -151,6 +165,10 @@ class MDNetParams:
     jitter_shift_px: float = 4.0
     jitter_scale_base: float = 1.1
     crop_quantum: int | None = None
+    #: the longest side (pixels) of a later frame's search crop: a wider search (after a
+    #: failure the candidates spread trans_f_expand) is resampled down to it rather than
+    #: cropped bigger, bounding the frame's backbone pass; 0 = no cap (RT-MDNet)
+    max_scene: int | None = None
     channels_last: bool | None = None
     #: the feature pass in bfloat16 (autocast; also the trainer's on a frozen backbone, fp32
     #: where it trains the convs); the fast profile turns it on only where the CPU has native
@@ -259,7 +277,7 @@ class MDNetParams:
     init_deferred_scenes: bool | None = None
     #: frames after the first at which the first frame's background job lands (0 =
     #: update_delay scaled by its iterations, as any job)
-    init_update_delay: int = 0
+    init_update_delay: int | None = None
     #: the frozen backbone's runtime: "torch", "onnxruntime" or "auto" (ONNX Runtime where
     #: installed, else torch); see stt_backbones.runtime
     backbone_runtime: str | None = None
