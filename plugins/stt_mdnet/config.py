@@ -41,7 +41,6 @@ PROFILES: dict[str, dict[str, Any]] = {
         "init_deferred_iters": 0,
         "init_deferred_scenes": False,
         "init_update_delay": 0,
-        "max_scene": 0,
         "backbone_runtime": "torch",
         "frame_threads": 0,
         "backbone_stride": 8,
@@ -77,7 +76,6 @@ PROFILES: dict[str, dict[str, Any]] = {
         "init_deferred_iters": 0,
         "init_deferred_scenes": False,
         "init_update_delay": 0,
-        "max_scene": 0,
         "backbone_runtime": "torch",
         "frame_threads": 0,
         "backbone_stride": 8,
@@ -87,14 +85,15 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: updates train in a background thread and land update_delay frames later; the first frame
 #: runs the backbone on its plain scene only and trains 15 of its iterations inline, and the
 #: background job pools the jittered scenes and replicates, trains the other 35 and refits
-#: the box regressor, landing at frame 30; the frozen backbone runs in ONNX Runtime where it
+#: the box regressor, landing at frame 15; the frozen backbone runs in ONNX Runtime where it
 #: is installed (torch otherwise), at output stride 16 (half stride 8's time on a ~300 px
 #: scene, and a smaller map to pool from). Hard negatives are ranked in bf16 only where the
 #: CPU computes bf16 natively: emulated, the ranking pass is ~7x slower than fp32 (256 x 864
 #: rows, 1 thread: 78 ms against 11 ms on an AVX-512 CPU without AVX512-BF16). On the train
 #: pool's validation split (30 paired runs against fast, seeds 0-4): stride 16 alone -1.6
-#: [-3.6, +0.1] AUC points (stride 8 -1.3 [-2.7, +0.1]), the split first frame -2.6 [-4.6,
-#: -0.8]; update_delay 10 or 128 candidates cost more (docs/live.md)
+#: [-3.6, +0.1] AUC points (stride 8 -1.3 [-2.7, +0.1]), with the split first frame landing
+#: at 15 -1.7 [-3.4, -0.3] (at 30 -2.6 [-4.6, -0.8]); update_delay 10, 128 candidates or a
+#: cap on the search crop's size cost more (docs/mdnet.md)
 PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=35,
                             init_deferred_scenes=True, init_update_delay=15,
                             backbone_runtime="auto", mine_bf16="cpu", frame_threads=1,
@@ -165,10 +164,6 @@ class MDNetParams:
     jitter_shift_px: float = 4.0
     jitter_scale_base: float = 1.1
     crop_quantum: int | None = None
-    #: the longest side (pixels) of a later frame's search crop: a wider search (after a
-    #: failure the candidates spread trans_f_expand) is resampled down to it rather than
-    #: cropped bigger, bounding the frame's backbone pass; 0 = no cap (RT-MDNet)
-    max_scene: int | None = None
     channels_last: bool | None = None
     #: the feature pass in bfloat16 (autocast; also the trainer's on a frozen backbone, fp32
     #: where it trains the convs); the fast profile turns it on only where the CPU has native

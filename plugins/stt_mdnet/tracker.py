@@ -289,16 +289,11 @@ class MDNetTracker(Tracker):
         return box
 
     def _scene(self, scene_box: np.ndarray, target_wh: np.ndarray, jitter: float = 1.0,
-               shift: tuple[float, float] = (0.0, 0.0), cap: int = 0) -> _Scene:
-        """Crop geometry putting the target at ``img_size * jitter`` pixels (anisotropic);
-        a crop whose longer side would pass ``cap`` pixels is resampled smaller instead
-        (the target then below img_size), so its backbone pass stays bounded."""
+               shift: tuple[float, float] = (0.0, 0.0)) -> _Scene:
+        """Crop geometry putting the target at ``img_size * jitter`` pixels (anisotropic)."""
         p = self.params
         ratio = p.img_size * jitter / np.maximum(target_wh, 1e-6)
         want = scene_box[2:] * ratio
-        if cap and want.max() > cap:
-            ratio = ratio * (cap / want.max())
-            want = scene_box[2:] * ratio
         q = max(1, int(p.crop_quantum))
         if q == 1:
             size = np.maximum(want.astype(int), 1)
@@ -741,8 +736,7 @@ class MDNetTracker(Tracker):
         wh = self.img_wh
         cands = gen_samples("gaussian", self.target, p.n_samples, self.rng, wh, self.trans,
                             p.scale_f, valid=True, min_size=p.sample_min_size)
-        sc = self._scene(self._scene_box(cands, clamp=True), self.target[2:],
-                         cap=p.max_scene)
+        sc = self._scene(self._scene_box(cands, clamp=True), self.target[2:])
         fmap = self._features(image, sc)
         with torch.inference_mode():
             feats = self._pool(fmap, cands, sc)
