@@ -86,3 +86,21 @@ def test_training_curves_prints_each_checkpoint_and_draws_one_panel_per_variant(
     assert out.stat().st_size > 0
     with pytest.raises(SystemExit, match="eval_runs.csv"):
         mod.main([f"ours={tmp_path / 'missing.pt'}"])
+
+
+@pytest.mark.parametrize("tracker", ["ours", "rtmdnet", "ours-noinst"])
+def test_the_realtime_profile_runs_the_same_untrained_head_at_stride_16(tracker: str) -> None:
+    """The shipped cards name the untrained head for the realtime profile's stride-16
+    backbone too, and it is the stride-8 head's draws (fc4-fc5 keep their shape)."""
+    import torch
+    from stt_mdnet.config import OursNoInstParams, OursParams, RTMDNetParams
+    from stt_mdnet.weights import build_network, resolve_weights, shared_for
+
+    cls = {"ours": OursParams, "rtmdnet": RTMDNetParams, "ours-noinst": OursNoInstParams}[tracker]
+    fast, realtime = cls(), cls(profile="realtime")
+    assert realtime.backbone_id == "mobilenetv2-14-s16"
+    assert resolve_weights(realtime.weights, realtime.backbone_id) is None
+    heads = [shared_for(p.weights, p.init_seed, build_network(p), p.backbone_id)
+             for p in (fast, realtime)]
+    assert heads[0].keys() == heads[1].keys()
+    assert all(torch.equal(heads[0][k], heads[1][k]) for k in heads[0])
