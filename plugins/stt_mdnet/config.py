@@ -85,17 +85,18 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: updates train in a background thread and land update_delay frames later; the first frame
 #: runs the backbone on its plain scene only and trains 15 of its iterations inline, and the
 #: background job pools the jittered scenes and replicates, trains the other 35 and refits
-#: the box regressor, landing at frame 15; the frozen backbone runs in ONNX Runtime where it
+#: the box regressor, landing at frame 30; the frozen backbone runs in ONNX Runtime where it
 #: is installed (torch otherwise), at output stride 16 (half stride 8's time on a ~300 px
 #: scene, and a smaller map to pool from). Hard negatives are ranked in bf16 only where the
 #: CPU computes bf16 natively: emulated, the ranking pass is ~7x slower than fp32 (256 x 864
 #: rows, 1 thread: 78 ms against 11 ms on an AVX-512 CPU without AVX512-BF16). On the train
 #: pool's validation split (30 paired runs against fast, seeds 0-4): stride 16 alone -1.6
 #: [-3.6, +0.1] AUC points (stride 8 -1.3 [-2.7, +0.1]), with the split first frame landing
-#: at 15 -1.7 [-3.4, -0.3] (at 30 -2.6 [-4.6, -0.8]); update_delay 10, 128 candidates or a
-#: cap on the search crop's size cost more (docs/mdnet.md)
+#: at 30 -2.6 [-4.6, -0.8]; landing at 15 scored 0.9 [-0.6, +2.5] more but the job is late
+#: there on 2 cores (1080p stt-synth: p99 425 ms, max 860 against 166 / 321 at 30);
+#: update_delay 10, 128 candidates or a cap on the search crop's size cost more (docs/mdnet.md)
 PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=35,
-                            init_deferred_scenes=True, init_update_delay=15,
+                            init_deferred_scenes=True, init_update_delay=30,
                             backbone_runtime="auto", mine_bf16="cpu", frame_threads=1,
                             backbone_stride=16)
 
