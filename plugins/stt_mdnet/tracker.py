@@ -342,9 +342,13 @@ class MDNetTracker(Tracker):
         return roi_align_ada(fmap, self._rois(boxes, sc), 1.0 / self.net.stride,
                              adaptive=self.params.adaptive_align)
 
-    @torch.no_grad()
     def _features(self, image: np.ndarray, sc: _Scene) -> torch.Tensor:
-        return self._conv(self._to_tensor([self._crop(image, sc)]))
+        return self._crop_features([self._crop(image, sc)])
+
+    @torch.no_grad()
+    def _crop_features(self, crops: list[np.ndarray]) -> torch.Tensor:
+        """The frozen backbone on crops already cut (one batch)."""
+        return self._conv(self._to_tensor(crops))
 
     def _conv(self, x: torch.Tensor) -> torch.Tensor:
         if self._backbone is not None:
@@ -636,8 +640,8 @@ class MDNetTracker(Tracker):
         p = self.params
         crops = [self._crop(image, sc) for sc in scenes]
         plan = self._replicate_plan(image, target) if p.n_replicates > 0 else None
-        first = self._scene_samples(self._conv(self._to_tensor(crops[:1])), scenes[0], 0,
-                                    samples, picks)
+        first = self._scene_samples(self._crop_features(crops[:1]), scenes[0], 0, samples,
+                                    picks)
         pos0, neg0, bb0, bb_boxes0 = first
         self._train(self.opt_init, pos0, neg0, p.maxiter_init - later)
         if p.bbreg and len(bb_boxes0) > 1:
@@ -645,11 +649,9 @@ class MDNetTracker(Tracker):
         sub_rng = np.random.default_rng(int(self.rng.integers(2 ** 63)))
 
         def prepare(job: _Job) -> tuple[torch.Tensor, torch.Tensor]:
-            with torch.no_grad():
-                parts = [first] + [
-                    self._scene_samples(self._conv(self._to_tensor([crop])), sc, k, samples,
-                                        picks)
-                    for k, (crop, sc) in enumerate(zip(crops, scenes, strict=True)) if k]
+            parts = [first] + [
+                self._scene_samples(self._crop_features([crop]), sc, k, samples, picks)
+                for k, (crop, sc) in enumerate(zip(crops, scenes, strict=True)) if k]
             rep = self._replicate_features(plan) if plan is not None else None
             pos_f, neg_f, bb_f, bb_boxes = self._join(parts, rep)
             if len(bb_boxes) > p.n_bbreg:
@@ -713,7 +715,7 @@ class MDNetTracker(Tracker):
                             ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, np.ndarray]:
         """The replicates' features: one batched backbone pass, then each crop's samples."""
         crops, scenes, pos_l, neg_l, bb_l = plan
-        fmaps = self._conv(self._to_tensor(crops))
+        fmaps = self._crop_features(crops)
         pooled: list[list[torch.Tensor]] = [[], [], []]
         for i, sc in enumerate(scenes):
             fm = fmaps[i:i + 1]
