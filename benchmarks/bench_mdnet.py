@@ -36,9 +36,11 @@ import numpy as np
 import torch
 from stt_mdnet.config import OursParams
 from stt_mdnet.evaluate import otb_sequences, run_frames, sequence_auc
+from stt_mdnet.tracker import MDNetTracker
 
-from stt_bench.contract.tracker import TrackerSpec, build_params
+from stt_bench.contract.tracker import Tracker, TrackerSpec, build_params, close_tracker
 from stt_bench.evaluation import bootstrap_difference
+from stt_bench.registry import default_registry
 
 OTB = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "otb-sample"
 SIZE = (1920, 1080)
@@ -81,19 +83,14 @@ def sequences(names: list[str] | None, max_frames: int) -> list[tuple[str, list,
     return out
 
 
-def run(params: OursParams | str, frames: list[np.ndarray], gt: np.ndarray, seed: int
+def run(tracker: Tracker, frames: list[np.ndarray], gt: np.ndarray
         ) -> tuple[float, float, float, float]:
-    """(AUC, FPS with the first frame, first-frame seconds, FPS of the later frames) of an
-    MDNet variant, or of the registered tracker named ``params`` (a baseline)."""
-    if isinstance(params, str):
-        from stt_bench.registry import default_registry
-
-        tracker = default_registry().make_tracker(params, {}, seed)
-    else:
-        from stt_mdnet.tracker import MDNetTracker
-
-        tracker = MDNetTracker(params, seed=seed)
-    boxes, t_init, t_frame = run_frames(tracker, frames, gt[0])
+    """(AUC, FPS with the first frame, first-frame seconds, FPS of the later frames); the
+    tracker is closed after (a background update in flight is joined, off the clock)."""
+    try:
+        boxes, t_init, t_frame = run_frames(tracker, frames, gt[0])
+    finally:
+        close_tracker(tracker)
     later = t_frame * (len(frames) - 1)
     fps_later = (len(frames) - 1) / max(later, 1e-9)
     return sequence_auc(boxes, gt), len(frames) / (t_init + later), t_init, fps_later
@@ -148,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     overrides = dict(kv.split("=", 1) for kv in args.set)
     variants = parse_variants(args.profiles, args.variant)
     baselines = [b for b in args.baselines.split(",") if b]
+    registry = default_registry()
     seeds = [int(s) for s in args.seeds.split(",") if s]
     seqs = sequences([s for s in args.sequences.split(",") if s], args.frames)
     print(f"threads={args.threads} weights={args.weights} frames={SIZE[0]}x{SIZE[1]} "
@@ -167,11 +165,11 @@ def main(argv: list[str] | None = None) -> int:
             for label, prof, sets in variants:
                 params = build_params(spec, {**overrides, **sets, "profile": prof,
                                              "weights": args.weights})
-                r = run(params, frames, gt, seed)
+                r = run(MDNetTracker(params, seed=seed), frames, gt)
                 rows[label].append(r)
                 cells += f" | {r[0]:13.3f} {r[1]:6.1f} {r[2]:6.2f} {r[3]:6.1f}"
             for label in baselines:
-                r = run(label, frames, gt, seed)
+                r = run(registry.make_tracker(label, {}, seed), frames, gt)
                 rows[label].append(r)
                 cells += f" | {r[0]:13.3f} {r[1]:6.1f} {r[2]:6.2f} {r[3]:6.1f}"
             print(f"{name:14s} {seed:4d} {len(frames):6d}{cells}", flush=True)
