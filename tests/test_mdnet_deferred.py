@@ -127,8 +127,28 @@ def test_a_lost_target_relearns_on_the_next_frame() -> None:
     assert _landings(tracker, frames[1:7]) == [0, 2, 3, 4, 5, 6]
 
 
+def test_a_long_term_refresh_lands_later_unless_the_target_is_lost() -> None:
+    """long_update_delay: the long-term update lands 6 frames after it starts; once a frame
+    fails, the one in flight lands where an update_delay job would have (frame 3 + 3)."""
+    frames, gt = _sequence(n=8)
+    params = _params(long_interval=2, success_thr=-1e9, long_update_delay=6)
+    tracker = MDNetTracker(params, seed=0)
+    tracker.init(frames[0], gt[0])  # its rest lands at 3, then frame 2's request starts
+    landed = [_update_weights_frame(tracker, f) for f in frames[1:5]]
+    assert landed == [0, 0, 3, 3] and tracker._job.land_at == 9
+    tracker.params = dataclasses.replace(params, success_thr=1e9)  # from frame 5: lost
+    landed += [_update_weights_frame(tracker, f) for f in frames[5:8]]
+    tracker.close()
+    assert landed == [0, 0, 3, 3, 3, 6, 6]
+
+
+def _update_weights_frame(tracker: MDNetTracker, image: np.ndarray) -> int:
+    tracker.update(image)
+    return tracker.weights_frame
+
+
 @pytest.mark.parametrize("change", [{"online_update": "later"}, {"update_delay": 0},
-                                    {"fail_update_delay": -1},
+                                    {"fail_update_delay": -1}, {"long_update_delay": -1},
                                     {"backbone_runtime": "tensorrt"}])
 def test_bad_settings_say_what_is_allowed(change: dict[str, object]) -> None:
     with pytest.raises(ValueError, match=next(iter(change))):

@@ -263,6 +263,9 @@ class MDNetParams:
     #: profile on 12 paired runs of the train pool's validation split, update_delay alone
     #: -0.1 [-1.3, +1.3] on the same runs
     fail_update_delay: int = 0
+    #: the same for the long-term update (every long_interval frames, a refresh that nothing
+    #: waits for), so its job has time to finish on a loaded CPU; 0 = update_delay
+    long_update_delay: int = 0
     #: with deferred updates, this many of the first frame's maxiter_init iterations run in
     #: the background (landing at frame update_delay) instead of inside init
     init_deferred_iters: int | None = None
@@ -379,6 +382,9 @@ class MDNetParams:
         if self.init_update_delay < 0:
             raise ValueError("init_update_delay must be >= 0 frames (0 = scaled update_delay), "
                              f"got {self.init_update_delay}")
+        if self.long_update_delay < 0:
+            raise ValueError("long_update_delay must be >= 0 frames (0 = update_delay), "
+                             f"got {self.long_update_delay}")
         if self.fail_update_delay < 0:
             raise ValueError("fail_update_delay must be >= 0 frames (0 = update_delay), got "
                              f"{self.fail_update_delay}")

@@ -193,6 +193,7 @@ class _Job:
     def __init__(self, work: Callable[[_Job], None], land_at: int, kind: str, head: _CopyHead,
                  twin: _SGD, opt: _SGD) -> None:
         self.land_at = land_at
+        self.asked_at = 0  # the frame that asked for it (set by the tracker)
         self.kind = kind
         self.head, self.twin, self.opt = head, twin, opt
         self.cpu_s = 0.0
@@ -408,9 +409,12 @@ class MDNetTracker(Tracker):
         delay = max(1, math.ceil(p.update_delay * iters / max(1, p.maxiter_update)))
         if kind == "short" and p.fail_update_delay:  # the target is lost: relearn sooner
             delay = p.fail_update_delay
+        if kind == "long" and p.long_update_delay:  # a refresh: no frame is waiting for it
+            delay = p.long_update_delay
         if land_after:
             delay = land_after
         self._job = _Job(work, self.frame_idx + delay, kind, head, twin, opt)
+        self._job.asked_at = self.frame_idx
 
     def _request(self, kind: str) -> None:
         """A long- or short-term update is due: start it now, or once the one in flight lands
@@ -418,9 +422,15 @@ class MDNetTracker(Tracker):
         if self._job is None:
             self._start(kind)
             return
-        if kind == "short" and self.params.fail_update_delay:
+        p = self.params
+        if kind == "short" and p.fail_update_delay:
             # what is in flight lands early, then the short-term update runs
-            soon = self.frame_idx + self.params.fail_update_delay
+            soon = self.frame_idx + p.fail_update_delay
+            self._job.land_at = min(self._job.land_at, soon)
+        elif kind == "short" and self._job.kind == "long" and p.long_update_delay:
+            # the target is lost: a long-term refresh in flight lands when an update_delay
+            # job would have, not later, so the short-term one is not held back by it
+            soon = max(self.frame_idx + 1, self._job.asked_at + p.update_delay)
             self._job.land_at = min(self._job.land_at, soon)
         if self._pending != "short":
             self._pending = kind
