@@ -201,6 +201,10 @@ class _Job:
         #: what the job hands over besides the head, run on the frame it lands (the first
         #: frame's job: its bounding-box regressor fitted on every scene's samples)
         self.on_land: list[Callable[[], None]] = []
+        #: set once the job no longer reads the live sample memory (a job training on the
+        #: memory gathers its rows first, in its own thread): the frame path waits for it
+        #: before writing to the memory's ring
+        self.gathered = threading.Event()
         self._work = work
         self.thread = threading.Thread(target=self._run, daemon=True, name=f"mdnet-{kind}")
         self.thread.start()
@@ -213,6 +217,7 @@ class _Job:
         except BaseException as exc:  # noqa: BLE001 - re-raised on the frame it lands
             self.error = exc
         finally:
+            self.gathered.set()  # a failed gather must not hold the frame path
             self.cpu_s = time.thread_time() - start
 
     def wait(self) -> None:
@@ -387,12 +392,14 @@ class MDNetTracker(Tracker):
 
     def _defer(self, kind: str, opt: _SGD, pos: torch.Tensor, neg: torch.Tensor,
                iters: int, prepare: Callable[[_Job], tuple[torch.Tensor, torch.Tensor]]
-               | None = None, land_after: int = 0) -> None:
+               | None = None, land_after: int = 0, reads_bank: bool = False) -> None:
         """Start fine-tuning a copy of the head on ``pos`` / ``neg`` (snapshots) in the
         background; it lands at frame ``frame_idx + update_delay`` (scaled by its iterations
         against maxiter_update), or ``land_after`` frames on where that is given.
         ``prepare(job)``, when given, runs first in the job and returns the tables to train
-        on instead (the first frame's deferred feature passes)."""
+        on instead (the first frame's deferred feature passes, or the memory's rows gathered;
+        ``reads_bank`` says it reads the live sample memory, which the frame path then leaves
+        alone until it is done)."""
         p = self.params
         rng = np.random.default_rng(int(self.rng.integers(2 ** 63)))
         gen = torch.Generator().manual_seed(int(self.rng.integers(2 ** 63)))
@@ -402,6 +409,7 @@ class MDNetTracker(Tracker):
 
         def work(job: _Job) -> None:
             tables = prepare(job) if prepare is not None else (pos, neg)
+            job.gathered.set()
             self._train(twin, *tables, iters, head=head, rng=rng)
 
         # a job lands update_delay frames after it was asked for per maxiter_update
@@ -415,6 +423,8 @@ class MDNetTracker(Tracker):
             delay = land_after
         self._job = _Job(work, self.frame_idx + delay, kind, head, twin, opt)
         self._job.asked_at = self.frame_idx
+        if not reads_bank:
+            self._job.gathered.set()
 
     def _request(self, kind: str) -> None:
         """A long- or short-term update is due: start it now, or once the one in flight lands
@@ -453,10 +463,17 @@ class MDNetTracker(Tracker):
         return self.pos_mem.rows(last), self.neg_mem.rows()
 
     def _start(self, kind: str) -> None:
-        pos_rows, neg_rows = self._update_rows(kind)
-        pos = self.pos_mem.flat[pos_rows]  # gathered now: the ring moves on
-        neg = self.neg_mem.flat[neg_rows]
-        self._defer(kind, self.opt_update, pos, neg, self.params.maxiter_update)
+        pos_rows, neg_rows = self._update_rows(kind)  # chosen now: the ring moves on
+        pos_flat, neg_flat = self.pos_mem.flat, self.neg_mem.flat
+
+        def gather(job: _Job) -> tuple[torch.Tensor, torch.Tensor]:
+            # in the job's thread (~5-10 ms of copying off the frame path); the next
+            # _collect waits for it before overwriting a slot
+            return pos_flat[pos_rows], neg_flat[neg_rows]
+
+        empty = torch.empty(0)
+        self._defer(kind, self.opt_update, empty, empty, self.params.maxiter_update,
+                    prepare=gather, reads_bank=True)
 
     def _land(self) -> None:
         """Swap in the background job's weights when its frame has come (waiting if the job
@@ -780,6 +797,8 @@ class MDNetTracker(Tracker):
         """Training samples around the new target (spec 6.3 step 5), per ``collect_mode``."""
         p = self.params
         wh = self.img_wh
+        if self._job is not None:
+            self._job.gathered.wait()  # a job still copying the memory's rows
         if p.collect_mode == "candidates":
             r = iou_one(cands, self.target)
             pos_i = np.flatnonzero((r >= p.overlap_pos_update[0]) & (r <= p.overlap_pos_update[1]))
