@@ -114,7 +114,8 @@ def test_inline_default_is_unchanged() -> None:
     assert OursParams().backbone_runtime == "torch"
     rt = OursParams(profile="realtime")
     assert (rt.online_update, rt.backbone_runtime) == ("deferred", "auto")
-    assert rt.maxiter_update == OursParams().maxiter_update
+    assert (rt.maxiter_update, OursParams().maxiter_update) == (10, 15)
+    assert (rt.long_update_delay, OursParams().long_update_delay) == (10, 0)
 
 
 def test_a_lost_target_relearns_on_the_next_frame() -> None:

@@ -44,6 +44,9 @@ PROFILES: dict[str, dict[str, Any]] = {
         "backbone_runtime": "torch",
         "frame_threads": 0,
         "backbone_stride": 8,
+        "backbone_blocks": 14,
+        "img_size": 107,
+        "long_update_delay": 0,
     },
     "fast": {
         "collect_mode": "map",       # spec 12.1: training samples from the scoring feature map
@@ -79,26 +82,31 @@ PROFILES: dict[str, dict[str, Any]] = {
         "backbone_runtime": "torch",
         "frame_threads": 0,
         "backbone_stride": 8,
+        "backbone_blocks": 14,
+        "img_size": 107,
+        "long_update_delay": 0,
     },
 }
 #: ``realtime`` = fast, with fine-tuning off the frame path (docs/live.md, "latency budget"):
-#: updates train in a background thread and land update_delay frames later; the first frame
-#: runs the backbone on its plain scene only and trains 15 of its iterations inline, and the
-#: background job pools the jittered scenes and replicates, trains the other 35 and refits
-#: the box regressor, landing at frame 30; the frozen backbone runs in ONNX Runtime where it
-#: is installed (torch otherwise), at output stride 16 (half stride 8's time on a ~300 px
-#: scene, and a smaller map to pool from). Hard negatives are ranked in bf16 only where the
-#: CPU computes bf16 natively: emulated, the ranking pass is ~7x slower than fp32 (256 x 864
-#: rows, 1 thread: 78 ms against 11 ms on an AVX-512 CPU without AVX512-BF16). On the train
-#: pool's validation split (30 paired runs against fast, seeds 0-4): stride 16 alone -1.6
-#: [-3.6, +0.1] AUC points (stride 8 -1.3 [-2.7, +0.1]), with the split first frame landing
-#: at 30 -2.6 [-4.6, -0.8]; landing at 15 scored 0.9 [-0.6, +2.5] more but the job is late
-#: there on 2 cores (1080p stt-synth: p99 425 ms, max 860 against 166 / 321 at 30);
-#: update_delay 10, 128 candidates or a cap on the search crop's size cost more (docs/mdnet.md)
+#: updates train in a background thread and land update_delay frames later (the long-term
+#: refresh long_update_delay = 10 frames later, unless the target is lost) and run 10
+#: iterations, not 15; the first frame runs the backbone on its plain scene only and trains
+#: 15 of its iterations inline, and the background job pools the jittered scenes and
+#: replicates, trains the other 35 and refits the box regressor, landing at frame 45; the
+#: frozen backbone runs in ONNX Runtime where it is installed (torch otherwise): MobileNetV2's
+#: first 11 blocks (64 channels) at output stride 16 on a scene that puts the target at 91 px
+#: (not 107), about a third of fast's backbone time and a third less fc4 and RoIAlign work.
+#: Hard negatives are ranked in bf16 only where the CPU computes bf16 natively: emulated, the
+#: ranking pass is ~7x slower than fp32 (256 x 864 rows, 1 thread: 78 ms against 11 ms on an
+#: AVX-512 CPU without AVX512-BF16). Chosen on the train pool's validation split (30 paired
+#: runs, seeds 0-4; docs/mdnet.md has the table): against the previous realtime settings
+#: (14 blocks, 107 px, 15 iterations, landing at 30, -2.6 [-4.6, -0.8] AUC points against
+#: fast) -1.5 [-4.8, +1.7], for 1.6x its FPS and a worst frame under 200 ms at 1080p
 PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=35,
-                            init_deferred_scenes=True, init_update_delay=30,
+                            init_deferred_scenes=True, init_update_delay=45,
                             backbone_runtime="auto", mine_bf16="cpu", frame_threads=1,
-                            backbone_stride=16)
+                            backbone_stride=16, backbone_blocks=11, img_size=91,
+                            maxiter_update=10, long_update_delay=10)
 
 
 def cpu_has_bf16() -> bool:
@@ -123,7 +131,7 @@ class MDNetParams:
     backbone: Literal["mobilenetv2", "vggm"] = "mobilenetv2"
     #: MobileNetV2 blocks kept (``features[:n]``): 7 = 32 ch at stride 8, 11 = 64 ch,
     #: 14 = 96 ch (stride 16 unless dilated)
-    backbone_blocks: int = 14
+    backbone_blocks: int | None = None
     #: MobileNetV2's output stride cap: the blocks past it dilate instead (a denser map
     #: for the RoIAlign); 16 or 32 = no dilation for blocks <= 14 (the realtime profile's:
     #: half the backbone time of 8 on a ~300 px scene)
@@ -155,7 +163,9 @@ class MDNetParams:
     inst_max_domains: int = 100
 
     # --- geometry (RT options.py) --------------------------------------------------------
-    img_size: int = 107
+    #: the target's size in the crop (the realtime profile's is smaller: a cheaper backbone
+    #: pass and RoIAlign on a ~30 % smaller scene)
+    img_size: int | None = None
     padding: float = 1.2
     #: RoIs keep the cells whose receptive field (this size, centred on the cell) lies inside
     #: the padded sample box, as RT-MDNet's samples2maskroi does for VGG-M's 75 px
@@ -265,7 +275,7 @@ class MDNetParams:
     fail_update_delay: int = 0
     #: the same for the long-term update (every long_interval frames, a refresh that nothing
     #: waits for), so its job has time to finish on a loaded CPU; 0 = update_delay
-    long_update_delay: int = 0
+    long_update_delay: int | None = None
     #: with deferred updates, this many of the first frame's maxiter_init iterations run in
     #: the background (landing at frame update_delay) instead of inside init
     init_deferred_iters: int | None = None
