@@ -45,7 +45,6 @@ PROFILES: dict[str, dict[str, Any]] = {
         "frame_threads": 0,
         "backbone_stride": 8,
         "backbone_blocks": 14,
-        "img_size": 107,
         "long_update_delay": 0,
     },
     "fast": {
@@ -83,7 +82,6 @@ PROFILES: dict[str, dict[str, Any]] = {
         "frame_threads": 0,
         "backbone_stride": 8,
         "backbone_blocks": 14,
-        "img_size": 107,
         "long_update_delay": 0,
     },
 }
@@ -92,21 +90,21 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: refresh long_update_delay = 10 frames later, unless the target is lost) and run 10
 #: iterations, not 15; the first frame runs the backbone on its plain scene only and trains
 #: 15 of its iterations inline, and the background job pools the jittered scenes and
-#: replicates, trains the other 35 and refits the box regressor, landing at frame 45; the
-#: frozen backbone runs in ONNX Runtime where it is installed (torch otherwise): MobileNetV2's
-#: first 11 blocks (64 channels) at output stride 16 on a scene that puts the target at 91 px
-#: (not 107), about a third of fast's backbone time and a third less fc4 and RoIAlign work.
-#: Hard negatives are ranked in bf16 only where the CPU computes bf16 natively: emulated, the
-#: ranking pass is ~7x slower than fp32 (256 x 864 rows, 1 thread: 78 ms against 11 ms on an
-#: AVX-512 CPU without AVX512-BF16). Chosen on the train pool's validation split (30 paired
-#: runs, seeds 0-4; docs/mdnet.md has the table): against the previous realtime settings
-#: (14 blocks, 107 px, 15 iterations, landing at 30, -2.6 [-4.6, -0.8] AUC points against
-#: fast) -1.5 [-4.8, +1.7], for 1.6x its FPS and a worst frame under 200 ms at 1080p
+#: replicates, trains the other 35 and refits the box regressor, landing at frame 30; the
+#: frozen backbone runs in ONNX Runtime where it is installed (torch otherwise):
+#: MobileNetV2's first 11 blocks (64 channels) at output stride 16, a third less fc4 and
+#: RoIAlign work than 14 blocks' 96 channels. Hard negatives are ranked in bf16 only where
+#: the CPU computes bf16 natively: emulated, the ranking pass is ~7x slower than fp32 (256 x
+#: 864 rows, 1 thread: 78 ms against 11 ms on an AVX-512 CPU without AVX512-BF16). Chosen on
+#: the train pool (docs/mdnet.md has the tables): on its 26 training sequences (52 paired
+#: runs; the cards ship an untrained head, so no shipped weights saw them) these settings
+#: scored +1.3 [-2.6, +5.1] AUC points against the previous realtime ones (14 blocks, 15
+#: iterations); a 91 px target or the first frame's job landing at 45 cost -3.6 / -3.1 more
 PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=35,
-                            init_deferred_scenes=True, init_update_delay=45,
+                            init_deferred_scenes=True, init_update_delay=30,
                             backbone_runtime="auto", mine_bf16="cpu", frame_threads=1,
-                            backbone_stride=16, backbone_blocks=11, img_size=91,
-                            maxiter_update=10, long_update_delay=10)
+                            backbone_stride=16, backbone_blocks=11, maxiter_update=10,
+                            long_update_delay=10)
 
 
 def cpu_has_bf16() -> bool:
@@ -163,9 +161,7 @@ class MDNetParams:
     inst_max_domains: int = 100
 
     # --- geometry (RT options.py) --------------------------------------------------------
-    #: the target's size in the crop (the realtime profile's is smaller: a cheaper backbone
-    #: pass and RoIAlign on a ~30 % smaller scene)
-    img_size: int | None = None
+    img_size: int = 107
     padding: float = 1.2
     #: RoIs keep the cells whose receptive field (this size, centred on the cell) lies inside
     #: the padded sample box, as RT-MDNet's samples2maskroi does for VGG-M's 75 px
