@@ -99,7 +99,8 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: the train pool (docs/mdnet.md has the tables): on its 26 training sequences (52 paired
 #: runs; the cards ship an untrained head, so no shipped weights saw them) these settings
 #: scored +1.3 [-2.6, +5.1] AUC points against the previous realtime ones (14 blocks, 15
-#: iterations); a 91 px target or the first frame's job landing at 45 cost -3.6 / -3.1 more
+#: iterations); a 91 px target or the first frame's job landing at 45 cost 3.7 / 3.1 more.
+#: The otb/vot test sets score them -6.2 [-11.8, -0.7] below those settings (docs/mdnet.md)
 PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=35,
                             init_deferred_scenes=True, init_update_delay=30,
                             backbone_runtime="auto", mine_bf16="cpu", frame_threads=1,
