@@ -190,10 +190,10 @@ class _Job:
     """One background fine-tuning run of ``head`` with ``twin`` (a fork of ``opt``);
     ``wait`` joins it (and re-raises what it raised)."""
 
-    def __init__(self, work: Callable[[_Job], None], land_at: int, kind: str, head: _CopyHead,
-                 twin: _SGD, opt: _SGD) -> None:
+    def __init__(self, work: Callable[[_Job], None], asked_at: int, land_at: int, kind: str,
+                 head: _CopyHead, twin: _SGD, opt: _SGD, reads_bank: bool = False) -> None:
+        self.asked_at = asked_at  # the frame that asked for it
         self.land_at = land_at
-        self.asked_at = 0  # the frame that asked for it (set by the tracker)
         self.kind = kind
         self.head, self.twin, self.opt = head, twin, opt
         self.cpu_s = 0.0
@@ -202,9 +202,11 @@ class _Job:
         #: frame's job: its bounding-box regressor fitted on every scene's samples)
         self.on_land: list[Callable[[], None]] = []
         #: set once the job no longer reads the live sample memory (a job training on the
-        #: memory gathers its rows first, in its own thread): the frame path waits for it
-        #: before writing to the memory's ring
+        #: memory, ``reads_bank``, gathers its rows first, in its own thread): the frame path
+        #: waits for it before writing to the memory's ring
         self.gathered = threading.Event()
+        if not reads_bank:
+            self.gathered.set()
         self._work = work
         self.thread = threading.Thread(target=self._run, daemon=True, name=f"mdnet-{kind}")
         self.thread.start()
@@ -390,16 +392,15 @@ class MDNetTracker(Tracker):
 
     # --- background updates (online_update="deferred") -------------------------------------
 
-    def _defer(self, kind: str, opt: _SGD, pos: torch.Tensor, neg: torch.Tensor,
-               iters: int, prepare: Callable[[_Job], tuple[torch.Tensor, torch.Tensor]]
-               | None = None, land_after: int = 0, reads_bank: bool = False) -> None:
-        """Start fine-tuning a copy of the head on ``pos`` / ``neg`` (snapshots) in the
-        background; it lands at frame ``frame_idx + update_delay`` (scaled by its iterations
-        against maxiter_update), or ``land_after`` frames on where that is given.
-        ``prepare(job)``, when given, runs first in the job and returns the tables to train
-        on instead (the first frame's deferred feature passes, or the memory's rows gathered;
-        ``reads_bank`` says it reads the live sample memory, which the frame path then leaves
-        alone until it is done)."""
+    def _defer(self, kind: str, opt: _SGD,
+               tables: Callable[[_Job], tuple[torch.Tensor, torch.Tensor]], iters: int,
+               land_after: int = 0, reads_bank: bool = False) -> None:
+        """Start fine-tuning a copy of the head in the background on the positive / negative
+        feature tables that ``tables(job)`` returns, first thing in the job (snapshots, the
+        first frame's deferred feature passes, or the memory's rows gathered: ``reads_bank``
+        says it reads the live sample memory, which the frame path then leaves alone until
+        it is done). It lands at frame ``frame_idx + update_delay`` (scaled by its iterations
+        against maxiter_update), or ``land_after`` frames on where that is given."""
         p = self.params
         rng = np.random.default_rng(int(self.rng.integers(2 ** 63)))
         gen = torch.Generator().manual_seed(int(self.rng.integers(2 ** 63)))
@@ -408,9 +409,9 @@ class MDNetTracker(Tracker):
         twin = opt.fork([(head.params[:4], opt.groups[0][1]), (head.params[4:], opt.groups[1][1])])
 
         def work(job: _Job) -> None:
-            tables = prepare(job) if prepare is not None else (pos, neg)
+            pos, neg = tables(job)
             job.gathered.set()
-            self._train(twin, *tables, iters, head=head, rng=rng)
+            self._train(twin, pos, neg, iters, head=head, rng=rng)
 
         # a job lands update_delay frames after it was asked for per maxiter_update
         # iterations it runs: the first frame's longer rest gets proportionally longer
@@ -421,10 +422,8 @@ class MDNetTracker(Tracker):
             delay = p.long_update_delay
         if land_after:
             delay = land_after
-        self._job = _Job(work, self.frame_idx + delay, kind, head, twin, opt)
-        self._job.asked_at = self.frame_idx
-        if not reads_bank:
-            self._job.gathered.set()
+        self._job = _Job(work, self.frame_idx, self.frame_idx + delay, kind, head, twin, opt,
+                         reads_bank)
 
     def _request(self, kind: str) -> None:
         """A long- or short-term update is due: start it now, or once the one in flight lands
@@ -471,9 +470,7 @@ class MDNetTracker(Tracker):
             # _collect waits for it before overwriting a slot
             return pos_flat[pos_rows], neg_flat[neg_rows]
 
-        empty = torch.empty(0)
-        self._defer(kind, self.opt_update, empty, empty, self.params.maxiter_update,
-                    prepare=gather, reads_bank=True)
+        self._defer(kind, self.opt_update, gather, self.params.maxiter_update, reads_bank=True)
 
     def _land(self) -> None:
         """Swap in the background job's weights when its frame has come (waiting if the job
@@ -612,7 +609,7 @@ class MDNetTracker(Tracker):
             self._train(self.opt_init, pos_f, neg_f, p.maxiter_init - later)
             self.frame_idx = 0
             if later:  # the rest of the first frame's training, off the frame path
-                self._defer("init", self.opt_init, pos_f, neg_f, later)
+                self._defer("init", self.opt_init, lambda job: (pos_f, neg_f), later)
             if p.bbreg and len(bb_boxes) > 1:
                 self.bbreg.fit(bb_f, bb_boxes, target)
 
@@ -691,8 +688,7 @@ class MDNetTracker(Tracker):
             return pos_f, neg_f
 
         self.frame_idx = 0
-        self._defer("init", self.opt_init, pos0, neg0, later, prepare=prepare,
-                    land_after=p.init_update_delay)
+        self._defer("init", self.opt_init, prepare, later, land_after=p.init_update_delay)
         return pos0, neg0
 
     def _replicates(self, image: np.ndarray, target: np.ndarray
