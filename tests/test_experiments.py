@@ -312,6 +312,35 @@ def test_realtime_misses_frames_and_replays_exactly(toy_registry: Registry, movi
     assert seen_col["toy-walk"] > seen_col["toy-sleep"]  # microseconds against 10 ms
 
 
+def test_realtime_decodes_up_front_what_fits_and_streams_the_rest(
+        toy_registry: Registry, moving: Dataset, monkeypatch: pytest.MonkeyPatch) -> None:
+    """preload_mb: a sequence that fits is decoded before the first frame is timed (no
+    prefetch thread), one that does not is streamed; a deterministic tracker's boxes are
+    the same either way."""
+    import stt_bench.experiments.realtime as realtime_module
+    from stt_bench.experiments.base import RunPlan
+
+    seq = moving["m0"]
+    streamed: list[int] = []
+    real = realtime_module.FramePrefetcher
+
+    def spy(sequence: object, **kw: object) -> object:
+        streamed.append(1)
+        return real(sequence, **kw)
+
+    monkeypatch.setattr(realtime_module, "FramePrefetcher", spy)
+    boxes = {}
+    for budget in (2048.0, 0.0):
+        exp = Realtime(1e-3, preload_mb=budget)  # a slow camera: every frame is seen
+        plan = RunPlan(1, 0, np.asarray(seq.ground_truth[0], dtype=np.float64))
+        boxes[budget] = exp.execute(toy_registry.make_tracker("toy-walk"), seq, plan).boxes
+        assert exp.options() == {"fps": 1e-3, "preload_mb": budget}
+    assert streamed == [1]  # only the budget of 0 MiB streamed
+    np.testing.assert_array_equal(boxes[2048.0], boxes[0.0])
+    with pytest.raises(ValueError, match="preload_mb"):
+        Realtime(30.0, preload_mb=-1)
+
+
 def test_vot_supervised_fails_reinitialises_and_reports(toy_registry: Registry,
                                                         moving: Dataset, tmp_path: Path) -> None:
     from stt_bench.evaluation.vot_scoring import evaluate_vot

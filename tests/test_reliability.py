@@ -213,7 +213,7 @@ def test_a_full_disk_loses_no_completed_result_and_names_the_file(
 def test_bad_frames_have_defined_outcomes(tmp_path: Path) -> None:
     import cv2
 
-    from stt_bench.execution.loop import FramePrefetcher
+    from stt_bench.execution.loop import FramePrefetcher, preload_frames
     from stt_bench.media.images import read_rgb
 
     img = (np.arange(40 * 60 * 3) % 251).astype(np.uint8).reshape(40, 60, 3)
@@ -242,6 +242,9 @@ def test_bad_frames_have_defined_outcomes(tmp_path: Path) -> None:
     with pytest.raises(DatasetError, match="small.png: frame 3 of 's' is 30x20, the "
                                            "sequence's frames before it are 60x40"):
         list(FramePrefetcher(seq))
+    with pytest.raises(DatasetError, match="small.png: frame 3 of 's' is 30x20"):
+        preload_frames(seq, 2 ** 20)  # the realtime experiment's up-front decoding
+    assert preload_frames(seq, 3 * img.nbytes) is None  # over its budget: nothing decoded
 
 
 @pytest.mark.slow

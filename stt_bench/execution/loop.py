@@ -23,8 +23,8 @@ import numpy as np
 from stt_bench.contract.tracker import Tracker
 from stt_bench.datasets.base import Sequence
 
-__all__ = ["FramePrefetcher", "TrackOutput", "TrackerError", "as_box", "timed_init",
-           "timed_update", "track_frames", "track_sequence"]
+__all__ = ["FramePrefetcher", "TrackOutput", "TrackerError", "as_box", "preload_frames",
+           "timed_init", "timed_update", "track_frames", "track_sequence"]
 
 
 class FramePrefetcher:
@@ -49,16 +49,7 @@ class FramePrefetcher:
             shape = None
             for index in range(start, len(self.sequence)):
                 frame = self.sequence.frame(index)
-                if shape is None:
-                    shape = frame.shape
-                elif frame.shape != shape:  # trackers assume one frame size per sequence
-                    from stt_bench.datasets.base import DatasetError
-
-                    where = self.sequence.frames[index] if self.sequence.frames else index + 1
-                    raise DatasetError(
-                        f"{where}: frame {index + 1} of {self.sequence.name!r} is "
-                        f"{frame.shape[1]}x{frame.shape[0]}, the sequence's frames before it "
-                        f"are {shape[1]}x{shape[0]}")
+                shape = _same_size(self.sequence, index, frame, shape)
                 while not self._stop.is_set():
                     try:
                         self._queue.put(frame, timeout=0.1)
@@ -89,6 +80,37 @@ class FramePrefetcher:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _same_size(sequence: Sequence, index: int, frame: np.ndarray,
+               shape: tuple[int, ...] | None) -> tuple[int, ...]:
+    """The sequence's frame shape so far; a frame of another size is a DatasetError naming
+    its file (trackers assume one frame size per sequence)."""
+    if shape is None or frame.shape == shape:
+        return frame.shape
+    from stt_bench.datasets.base import DatasetError
+
+    where = sequence.frames[index] if sequence.frames else index + 1
+    raise DatasetError(
+        f"{where}: frame {index + 1} of {sequence.name!r} is {frame.shape[1]}x"
+        f"{frame.shape[0]}, the sequence's frames before it are {shape[1]}x{shape[0]}")
+
+
+def preload_frames(sequence: Sequence, budget_bytes: float) -> list[np.ndarray] | None:
+    """Every frame of ``sequence`` decoded now, before any clock starts, or None (nothing
+    kept) when they would hold more than ``budget_bytes``, judged by the first frame."""
+    n = len(sequence)
+    if n == 0 or budget_bytes <= 0:
+        return None
+    first = sequence.frame(0)
+    if first.nbytes * n > budget_bytes:
+        return None
+    frames = [first]
+    shape = first.shape
+    for index in range(1, n):
+        frames.append(sequence.frame(index))
+        shape = _same_size(sequence, index, frames[-1], shape)
+    return frames
 
 
 @dataclass

@@ -25,7 +25,7 @@ SPECS: list[ExperimentSpec] = [
                    "frames, each run to the end"),
     ExperimentSpec("sre", lambda _: SRE(), description="OTB spatial robustness: 12 perturbed "
                    "initial boxes"),
-    ExperimentSpec("realtime", lambda o: Realtime(o.fps), options=RealtimeOptions,
+    ExperimentSpec("realtime", lambda o: Realtime(o.fps, o.preload_mb), options=RealtimeOptions,
                    description="a camera at fps that the tracker must keep up with: missed "
                    "frames report the last finished box"),
     ExperimentSpec("vot-supervised", _vot, options=VotOptions,

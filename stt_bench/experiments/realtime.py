@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
@@ -11,7 +12,7 @@ import numpy as np
 
 from stt_bench.contract.tracker import Tracker
 from stt_bench.datasets.base import Sequence
-from stt_bench.execution.loop import FramePrefetcher, timed_init, timed_update
+from stt_bench.execution.loop import FramePrefetcher, preload_frames, timed_init, timed_update
 from stt_bench.experiments.base import Experiment, RunPlan, RunRecord
 from stt_bench.results.store import format_boxes, format_times
 
@@ -20,9 +21,15 @@ __all__ = ["Realtime", "RealtimeOptions", "realtime_schedule"]
 
 @dataclass(frozen=True)
 class RealtimeOptions:
-    """``--set realtime.fps=N`` (or ``--fps N``): the camera's frame rate."""
+    """``--set realtime.fps=N`` (or ``--fps N``): the camera's frame rate.
+
+    ``--set realtime.preload_mb=M``: a sequence whose decoded frames fit in M MiB is decoded
+    before the clock starts, as a camera hands over frames already decoded; a longer one is
+    decoded by a prefetch thread beside the tracker, which then also pays for the frames it
+    skips (0 = always so)."""
 
     fps: float = 30.0
+    preload_mb: float = 2048.0
 
 
 def realtime_schedule(times: np.ndarray, seen: np.ndarray, fps: float
@@ -67,10 +74,13 @@ class Realtime(Experiment):
     result_files: ClassVar[tuple[str, ...]] = ("", "_time", "_seen")
     extra_columns: ClassVar[dict[str, str]] = {"seen": "Frames seen (%)", "late": "Late (%)"}
 
-    def __init__(self, fps: float = 30.0) -> None:
+    def __init__(self, fps: float = 30.0, preload_mb: float = 2048.0) -> None:
         if not fps > 0:
             raise ValueError(f"realtime fps must be > 0, got {fps}")
+        if not preload_mb >= 0:
+            raise ValueError(f"realtime preload_mb must be >= 0 MiB, got {preload_mb}")
         self.fps = float(fps)
+        self.preload_mb = float(preload_mb)
 
     @property
     def folder(self) -> str:
@@ -81,7 +91,17 @@ class Realtime(Experiment):
         return f"real-time at {self.fps:g} FPS"
 
     def options(self) -> dict[str, Any]:
-        return {"fps": self.fps}
+        return {"fps": self.fps, "preload_mb": self.preload_mb}
+
+    def _camera(self, sequence: Sequence) -> AbstractContextManager[Iterable[np.ndarray]]:
+        """The frames as the camera delivers them: decoded up front where they fit
+        ``preload_mb`` (the decoder then takes no CPU from the tracker, which on two cores
+        was ~0.4 of one at 30 FPS and 1080p, for frames the tracker mostly skipped), else
+        from a prefetch thread."""
+        frames = preload_frames(sequence, self.preload_mb * 2 ** 20)
+        if frames is not None:
+            return nullcontext(frames)
+        return FramePrefetcher(sequence, start=0)
 
     def plan(self, sequence: Sequence) -> list[RunPlan]:
         return [RunPlan(1, 0, np.asarray(sequence.ground_truth[0], dtype=np.float64))]
@@ -94,7 +114,7 @@ class Realtime(Experiment):
         seen = np.zeros(n, dtype=bool)
         own = np.full((n, 4), np.nan)  # the tracker's box on the frames it processed
         free = 0.0  # when the tracker is free again, on the camera's clock
-        with FramePrefetcher(sequence, start=0) as frames:
+        with self._camera(sequence) as frames:
             for k, image in enumerate(frames):
                 if k == 0:
                     times[0] = timed_init(tracker, image, plan.init_box)
