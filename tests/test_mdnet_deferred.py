@@ -150,6 +150,7 @@ def _update_weights_frame(tracker: MDNetTracker, image: np.ndarray) -> int:
 
 @pytest.mark.parametrize("change", [{"online_update": "later"}, {"update_delay": 0},
                                     {"fail_update_delay": -1}, {"long_update_delay": -1},
+                                    {"idle_backbone_threads": -1},
                                     {"backbone_runtime": "tensorrt"}])
 def test_bad_settings_say_what_is_allowed(change: dict[str, object]) -> None:
     with pytest.raises(ValueError, match=next(iter(change))):
@@ -183,6 +184,41 @@ def test_frame_threads_apply_to_the_call_only() -> None:
     tracker.close()
     assert seen and set(seen) == {1}
     assert torch.get_num_threads() == before
+
+
+def test_a_free_core_speeds_the_backbone_and_changes_no_box() -> None:
+    """idle_backbone_threads=2 (ONNX Runtime): a frame's backbone pass takes 2 threads
+    while no background job trains and 1 while one does, and the boxes are bit for bit
+    those of one thread throughout."""
+    pytest.importorskip("onnxruntime", reason="the onnx extra")
+    pytest.importorskip("onnx", reason="the onnx extra")
+    frames, gt = _sequence(n=12)
+    base = _params(backbone_runtime="onnxruntime", frame_threads=1)
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        tracker = MDNetTracker(dataclasses.replace(base, idle_backbone_threads=2), seed=3)
+        seen: list[tuple[int, bool]] = []
+        conv = tracker._conv
+
+        def spy(x: torch.Tensor) -> torch.Tensor:
+            if threading.current_thread() is threading.main_thread():  # not a job's pass
+                job = tracker._job
+                seen.append((torch.get_num_threads(), job is not None and job.thread.is_alive()))
+            return conv(x)
+
+        tracker._conv = spy  # type: ignore[method-assign]
+        tracker.init(frames[0], gt[0])
+        spare = [gt[0]] + [tracker.update(f)[0] for f in frames[1:]]
+        tracker.close()
+        assert torch.get_num_threads() == 2
+        alone = _run(base, frames, gt)
+    finally:
+        torch.set_num_threads(before)
+    # a job never starts during a pass, so one alive then was alive when the count was set
+    assert all(threads == 1 for threads, busy in seen if busy)
+    assert {threads for threads, _ in seen} <= {1, 2} and (2, False) in seen
+    np.testing.assert_array_equal(np.asarray(spare), alone)
 
 
 def test_split_first_frame_leaves_the_other_passes_to_the_job() -> None:

@@ -43,6 +43,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "init_update_delay": 0,
         "backbone_runtime": "torch",
         "frame_threads": 0,
+        "idle_backbone_threads": 0,
         "backbone_stride": 8,
         "backbone_blocks": 14,
         "long_update_delay": 0,
@@ -80,6 +81,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "init_update_delay": 0,
         "backbone_runtime": "torch",
         "frame_threads": 0,
+        "idle_backbone_threads": 0,
         "backbone_stride": 8,
         "backbone_blocks": 14,
         "long_update_delay": 0,
@@ -100,12 +102,14 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: runs; the cards ship an untrained head, so no shipped weights saw them) these settings
 #: scored +1.3 [-2.6, +5.1] AUC points against the previous realtime ones (14 blocks, 15
 #: iterations); a 91 px target or the first frame's job landing at 45 cost 3.7 / 3.1 more.
-#: The otb/vot test sets score them -6.2 [-11.8, -0.7] below those settings (docs/mdnet.md)
+#: The otb/vot test sets score them -6.2 [-11.8, -0.7] below those settings (docs/mdnet.md).
+#: While no job trains, a frame's backbone pass takes both cores (idle_backbone_threads=2;
+#: the same boxes bit for bit)
 PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=35,
                             init_deferred_scenes=True, init_update_delay=30,
                             backbone_runtime="auto", mine_bf16="cpu", frame_threads=1,
                             backbone_stride=16, backbone_blocks=11, maxiter_update=10,
-                            long_update_delay=10)
+                            long_update_delay=10, idle_backbone_threads=2)
 
 
 def cpu_has_bf16() -> bool:
@@ -292,6 +296,11 @@ class MDNetParams:
     #: a job beside a two-thread frame path stalled its parallel regions (RoIAlign 1.9 ->
     #: 11.4 ms, features 17 -> 22 ms per frame at 1080p on 2 cores)
     frame_threads: int | None = None
+    #: threads of a frame's backbone pass while no background job is training, so the core
+    #: frame_threads leaves to the jobs is idle (0 = frame_threads). Only for the ONNX Runtime
+    #: backbone, whose convolutions give the same bits on 1 and 2 threads (tested), so the
+    #: boxes never depend on which frames found the core free
+    idle_backbone_threads: int | None = None
 
     # --- schedule ------------------------------------------------------------------------
     #: candidate score: "logit" = raw class-1 logit (RT-MDNet's tracker.py), "margin" =
@@ -398,6 +407,9 @@ class MDNetParams:
         if self.frame_threads < 0:
             raise ValueError(f"frame_threads must be >= 0 (0 = the runner's), got "
                              f"{self.frame_threads}")
+        if self.idle_backbone_threads < 0:
+            raise ValueError(f"idle_backbone_threads must be >= 0 (0 = frame_threads), got "
+                             f"{self.idle_backbone_threads}")
         if self.backbone_runtime not in ("torch", "onnxruntime", "auto"):
             raise ValueError("backbone_runtime must be 'torch', 'onnxruntime' or 'auto', got "
                              f"{self.backbone_runtime!r}")

@@ -18,7 +18,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
 
 import cv2
 import numpy as np
@@ -245,13 +245,25 @@ class MDNetTracker(Tracker):
         if p.channels_last:
             self.net = self.net.to(memory_format=torch.channels_last)
         self._backbone: Callable[[torch.Tensor], torch.Tensor] | None = None
+        #: idle_backbone_threads in effect: the backbone runs in ONNX Runtime
+        self._spare_threads = 0
+        self._caller_threads = torch.get_num_threads()
         if p.backbone_runtime != "torch" and not self.net.is_vggm:
-            from stt_backbones.runtime import frozen_runner
+            from stt_backbones.runtime import frozen_runner, runtime_available
 
-            with self._frame_threads():  # its session opens with the frame path's threads
-                self._backbone = frozen_runner(self.net.backbone, p.backbone_runtime,
-                                               channels_last=bool(p.channels_last),
-                                               name=f"mdnet-{p.backbone_id}")
+            def runner() -> Callable[[torch.Tensor], torch.Tensor]:
+                # its session opens with the calling thread's count
+                return frozen_runner(self.net.backbone, p.backbone_runtime,
+                                     channels_last=bool(p.channels_last),
+                                     name=f"mdnet-{p.backbone_id}")
+
+            with self._threads(p.frame_threads):
+                self._backbone = runner()
+            if p.idle_backbone_threads and (p.backbone_runtime == "onnxruntime"
+                                            or runtime_available("onnxruntime")):
+                self._spare_threads = p.idle_backbone_threads
+                with self._threads(self._spare_threads):
+                    runner()  # opens that session now: no frame pays for it
         self._job: _Job | None = None
         self._pending: str | None = None
         #: thread CPU seconds of the background updates since the last ``init``
@@ -259,11 +271,24 @@ class MDNetTracker(Tracker):
         #: frame index (0 = the first frame) at which the last weight update landed
         self.weights_frame = 0
 
+    def _frame_threads(self) -> AbstractContextManager[None]:
+        """init / update on ``frame_threads``; the caller's own count (the runner's
+        ``--threads``) is kept as the most a backbone pass may take."""
+        self._caller_threads = torch.get_num_threads()
+        return self._threads(self.params.frame_threads)
+
+    def _backbone_threads(self) -> AbstractContextManager[None]:
+        """A frame's backbone pass: ``idle_backbone_threads`` while no background job trains
+        (the other core is then free), else the frame path's count. Jobs start only after
+        the frame's features, so none can start during the pass."""
+        busy = self._job is not None and self._job.thread.is_alive()
+        return self._threads(0 if busy else min(self._spare_threads, self._caller_threads))
+
+    @staticmethod
     @contextmanager
-    def _frame_threads(self) -> Iterator[None]:
-        """The caller's torch thread count set to ``frame_threads`` for one call, then put
-        back (torch's setting is per thread: a background job keeps its own one)."""
-        want = self.params.frame_threads
+    def _threads(want: int) -> Iterator[None]:
+        """The caller's torch thread count set to ``want`` (0: left alone) for one call, then
+        put back (torch's setting is per thread: a background job keeps its own one)."""
         before = torch.get_num_threads()
         if not want or want == before:
             yield
@@ -351,7 +376,10 @@ class MDNetTracker(Tracker):
                              adaptive=self.params.adaptive_align)
 
     def _features(self, image: np.ndarray, sc: _Scene) -> torch.Tensor:
-        return self._crop_features([self._crop(image, sc)])
+        """A scene's features on the frame path (a background job calls _crop_features)."""
+        crop = self._crop(image, sc)
+        with self._backbone_threads():
+            return self._crop_features([crop])
 
     @torch.no_grad()
     def _crop_features(self, crops: list[np.ndarray]) -> torch.Tensor:
@@ -664,8 +692,9 @@ class MDNetTracker(Tracker):
         p = self.params
         crops = [self._crop(image, sc) for sc in scenes]
         plan = self._replicate_plan(image, target) if p.n_replicates > 0 else None
-        first = self._scene_samples(self._crop_features(crops[:1]), scenes[0], 0, samples,
-                                    picks)
+        with self._backbone_threads():
+            fmap0 = self._crop_features(crops[:1])
+        first = self._scene_samples(fmap0, scenes[0], 0, samples, picks)
         pos0, neg0, bb0, bb_boxes0 = first
         self._train(self.opt_init, pos0, neg0, p.maxiter_init - later)
         if p.bbreg and len(bb_boxes0) > 1:
