@@ -150,7 +150,7 @@ def _update_weights_frame(tracker: MDNetTracker, image: np.ndarray) -> int:
 
 @pytest.mark.parametrize("change", [{"online_update": "later"}, {"update_delay": 0},
                                     {"fail_update_delay": -1}, {"long_update_delay": -1},
-                                    {"idle_backbone_threads": -1},
+                                    {"idle_backbone_threads": -1}, {"init_threads": -1},
                                     {"backbone_runtime": "tensorrt"}])
 def test_bad_settings_say_what_is_allowed(change: dict[str, object]) -> None:
     with pytest.raises(ValueError, match=next(iter(change))):
@@ -184,6 +184,35 @@ def test_frame_threads_apply_to_the_call_only() -> None:
     tracker.close()
     assert seen and set(seen) == {1}
     assert torch.get_num_threads() == before
+
+
+def test_init_threads_apply_to_the_first_frame_only() -> None:
+    """init_threads=2 runs init on two threads (no job runs then), update on frame_threads,
+    never more than the caller's count, and gives the caller's count back."""
+    frames, gt = _sequence(n=3)
+    before = torch.get_num_threads()
+    for caller, want in ((2, [2, 1]), (1, [1, 1])):
+        torch.set_num_threads(caller)
+        try:
+            tracker = MDNetTracker(_params(frame_threads=1, init_threads=2), seed=0)
+            seen: list[int] = []
+            conv = tracker._conv
+
+            def spy(x: torch.Tensor, conv: object = conv) -> torch.Tensor:
+                if threading.current_thread() is threading.main_thread():
+                    seen.append(torch.get_num_threads())
+                return conv(x)  # type: ignore[operator]
+
+            tracker._conv = spy  # type: ignore[method-assign]
+            tracker.init(frames[0], gt[0])
+            first = set(seen)
+            seen.clear()
+            tracker.update(frames[1])
+            tracker.close()
+            assert [first, set(seen)] == [{want[0]}, {want[1]}]
+            assert torch.get_num_threads() == caller
+        finally:
+            torch.set_num_threads(before)
 
 
 def test_a_free_core_speeds_the_backbone_and_changes_no_box() -> None:

@@ -44,6 +44,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "backbone_runtime": "torch",
         "frame_threads": 0,
         "idle_backbone_threads": 0,
+        "init_threads": 0,
         "backbone_stride": 8,
         "backbone_blocks": 14,
         "long_update_delay": 0,
@@ -82,6 +83,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "backbone_runtime": "torch",
         "frame_threads": 0,
         "idle_backbone_threads": 0,
+        "init_threads": 0,
         "backbone_stride": 8,
         "backbone_blocks": 14,
         "long_update_delay": 0,
@@ -104,12 +106,13 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: iterations); a 91 px target or the first frame's job landing at 45 cost 3.7 / 3.1 more.
 #: The otb/vot test sets score them -6.2 [-11.8, -0.7] below those settings (docs/mdnet.md).
 #: While no job trains, a frame's backbone pass takes both cores (idle_backbone_threads=2;
-#: the same boxes bit for bit)
+#: the same boxes bit for bit), and the first frame, when none can, takes both throughout
+#: (init_threads=2)
 PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=35,
                             init_deferred_scenes=True, init_update_delay=30,
                             backbone_runtime="auto", mine_bf16="cpu", frame_threads=1,
                             backbone_stride=16, backbone_blocks=11, maxiter_update=10,
-                            long_update_delay=10, idle_backbone_threads=2)
+                            long_update_delay=10, idle_backbone_threads=2, init_threads=2)
 
 
 def cpu_has_bf16() -> bool:
@@ -301,6 +304,9 @@ class MDNetParams:
     #: backbone, whose convolutions give the same bits on 1 and 2 threads (tested), so the
     #: boxes never depend on which frames found the core free
     idle_backbone_threads: int | None = None
+    #: threads of ``init`` (0 = frame_threads; never more than the caller's): no background
+    #: job runs during the first frame, so it may take every core the caller gave
+    init_threads: int | None = None
 
     # --- schedule ------------------------------------------------------------------------
     #: candidate score: "logit" = raw class-1 logit (RT-MDNet's tracker.py), "margin" =
@@ -407,6 +413,9 @@ class MDNetParams:
         if self.frame_threads < 0:
             raise ValueError(f"frame_threads must be >= 0 (0 = the runner's), got "
                              f"{self.frame_threads}")
+        if self.init_threads < 0:
+            raise ValueError(f"init_threads must be >= 0 (0 = frame_threads), got "
+                             f"{self.init_threads}")
         if self.idle_backbone_threads < 0:
             raise ValueError(f"idle_backbone_threads must be >= 0 (0 = frame_threads), got "
                              f"{self.idle_backbone_threads}")

@@ -578,7 +578,13 @@ class MDNetTracker(Tracker):
     # --- first frame -----------------------------------------------------------------------
 
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
-        with self._frame_threads():
+        want = self.params.init_threads
+        if not want:
+            with self._frame_threads():
+                self._init(image, box)
+            return
+        self._caller_threads = torch.get_num_threads()
+        with self._threads(min(want, self._caller_threads)):
             self._init(image, box)
 
     def _init(self, image: np.ndarray, box: np.ndarray) -> None:
