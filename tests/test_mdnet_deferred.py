@@ -198,7 +198,8 @@ def test_init_threads_apply_to_the_first_frame_only() -> None:
             seen: list[int] = []
             conv = tracker._conv
 
-            def spy(x: torch.Tensor, conv: object = conv) -> torch.Tensor:
+            def spy(x: torch.Tensor, conv: object = conv, seen: list[int] = seen
+                    ) -> torch.Tensor:
                 if threading.current_thread() is threading.main_thread():
                     seen.append(torch.get_num_threads())
                 return conv(x)  # type: ignore[operator]
