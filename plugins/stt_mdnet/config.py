@@ -92,23 +92,18 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: ``realtime`` = fast, with fine-tuning off the frame path (docs/live.md, "latency budget"):
 #: updates train in a background thread and land update_delay frames later (the long-term
 #: refresh long_update_delay = 10 frames later, unless the target is lost) and run 10
-#: iterations, not 15; the first frame runs the backbone on its plain scene only and trains
-#: 15 of its iterations inline, and the background job pools the jittered scenes and
-#: replicates, trains the other 35 and refits the box regressor, landing at frame 30; the
-#: frozen backbone runs in ONNX Runtime where it is installed (torch otherwise):
-#: MobileNetV2's first 11 blocks (64 channels) at output stride 16, a third less fc4 and
-#: RoIAlign work than 14 blocks' 96 channels. Hard negatives are ranked in bf16 only where
-#: the CPU computes bf16 natively: emulated, the ranking pass is ~7x slower than fp32 (256 x
-#: 864 rows, 1 thread: 78 ms against 11 ms on an AVX-512 CPU without AVX512-BF16). Chosen on
-#: the train pool (docs/mdnet.md has the tables): on its 26 training sequences (52 paired
-#: runs; the cards ship an untrained head, so no shipped weights saw them) these settings
-#: scored +1.3 [-2.6, +5.1] AUC points against the previous realtime ones (14 blocks, 15
-#: iterations); a 91 px target or the first frame's job landing at 45 cost 3.7 / 3.1 more.
-#: The otb/vot test sets score them -6.2 [-11.8, -0.7] below those settings (docs/mdnet.md).
-#: While no job trains, a frame's backbone pass takes both cores (idle_backbone_threads=2;
-#: the same boxes bit for bit), and the first frame, when none can, takes both throughout
-#: (init_threads=2)
-PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=35,
+#: iterations, not 15. The first frame runs the backbone on its plain scene only and trains
+#: 35 of its 50 iterations on its samples inline, on both cores (init_threads=2); the
+#: background job pools the jittered scenes and replicates, trains the other 15 on all of
+#: them and refits the box regressor, landing at frame 30. The frozen backbone runs in ONNX Runtime
+#: where it is installed (torch otherwise): MobileNetV2's first 11 blocks (64 channels) at
+#: output stride 16; while no job trains, a frame's backbone pass takes both cores
+#: (idle_backbone_threads=2, the same boxes bit for bit). Hard negatives are ranked in bf16
+#: only where the CPU computes bf16 natively (emulated, the ranking pass is ~7x slower than
+#: fp32). Chosen on stt-synth-full's train split (docs/mdnet.md has the tables): 15 inline
+#: iterations (35 in the job) had cost the first frame's head most of its accuracy there;
+#: all 50 inline scored 3.4 more but take the first frame to ~1 s.
+PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=15,
                             init_deferred_scenes=True, init_update_delay=30,
                             backbone_runtime="auto", mine_bf16="cpu", frame_threads=1,
                             backbone_stride=16, backbone_blocks=11, maxiter_update=10,
