@@ -95,9 +95,9 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: iterations, not 15. The first frame runs the backbone on its plain scene only and trains
 #: 35 of its 50 iterations on its samples inline, on both cores (init_threads=2); the
 #: background job pools the jittered scenes and replicates, trains the other 15 on all of
-#: them and refits the box regressor, landing at frame 30. The frozen backbone runs in ONNX Runtime
-#: where it is installed (torch otherwise): MobileNetV2's first 11 blocks (64 channels) at
-#: output stride 16; while no job trains, a frame's backbone pass takes both cores
+#: them and refits the box regressor, landing at frame 30. The frozen backbone runs in ONNX
+#: Runtime where it is installed (torch otherwise): MobileNetV2's first 11 blocks (64
+#: channels) at output stride 16; while no job trains, a frame's backbone pass takes both cores
 #: (idle_backbone_threads=2, the same boxes bit for bit). Hard negatives are ranked in bf16
 #: only where the CPU computes bf16 natively (emulated, the ranking pass is ~7x slower than
 #: fp32). Chosen on stt-synth-full's train split (docs/mdnet.md has the tables): 15 inline

@@ -272,8 +272,8 @@ class MDNetTracker(Tracker):
         self.weights_frame = 0
 
     def _frame_threads(self) -> AbstractContextManager[None]:
-        """init / update on ``frame_threads``; the caller's own count (the runner's
-        ``--threads``) is kept as the most a backbone pass may take."""
+        """update on ``frame_threads``; the caller's own count (the runner's ``--threads``)
+        is kept as the most a backbone pass may take."""
         self._caller_threads = torch.get_num_threads()
         return self._threads(self.params.frame_threads)
 
@@ -578,13 +578,11 @@ class MDNetTracker(Tracker):
     # --- first frame -----------------------------------------------------------------------
 
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
-        want = self.params.init_threads
-        if not want:
-            with self._frame_threads():
-                self._init(image, box)
-            return
+        p = self.params
         self._caller_threads = torch.get_num_threads()
-        with self._threads(min(want, self._caller_threads)):
+        threads = min(p.init_threads, self._caller_threads) if p.init_threads \
+            else p.frame_threads
+        with self._threads(threads):
             self._init(image, box)
 
     def _init(self, image: np.ndarray, box: np.ndarray) -> None:
