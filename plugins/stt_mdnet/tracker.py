@@ -259,8 +259,8 @@ class MDNetTracker(Tracker):
 
             with self._threads(p.frame_threads):
                 self._backbone = runner()
-            if p.idle_backbone_threads and (p.backbone_runtime == "onnxruntime"
-                                            or runtime_available("onnxruntime")):
+            # "onnxruntime" got here only if it is installed; "auto" picked it iff it is
+            if p.idle_backbone_threads and runtime_available("onnxruntime"):
                 self._spare_threads = p.idle_backbone_threads
                 with self._threads(self._spare_threads):
                     runner()  # opens that session now: no frame pays for it
