@@ -116,6 +116,11 @@ def test_inline_default_is_unchanged() -> None:
     assert (rt.online_update, rt.backbone_runtime) == ("deferred", "auto")
     assert (rt.maxiter_update, OursParams().maxiter_update) == (10, 15)
     assert (rt.long_update_delay, OursParams().long_update_delay) == (10, 0)
+    assert (rt.fail_update_delay, rt.fail_update_iters, rt.fail_update_forward,
+            rt.fail_cancels_init) == (1, 3, False, True)
+    fast = OursParams()
+    assert (fast.fail_update_delay, fast.fail_update_iters, fast.fail_update_forward,
+            fast.fail_cancels_init) == (0, 0, True, False)
 
 
 def test_a_lost_target_relearns_on_the_next_frame() -> None:
@@ -126,6 +131,58 @@ def test_a_lost_target_relearns_on_the_next_frame() -> None:
                            seed=0)
     tracker.init(frames[0], gt[0])  # its rest would land at 3
     assert _landings(tracker, frames[1:7]) == [0, 2, 3, 4, 5, 6]
+
+
+def test_a_lost_target_need_not_hurry_the_job_in_flight() -> None:
+    """fail_update_forward=False: the first frame's rest (due at 5) lands when it was due,
+    not on the frame after the first failure; the short-term updates then land one frame
+    after each is asked for."""
+    frames, gt = _sequence(n=9)
+    params = _params(init_deferred_scenes=True, init_update_delay=5, long_interval=100,
+                     success_thr=1e9, fail_update_delay=1, fail_update_forward=False)
+    tracker = MDNetTracker(params, seed=0)
+    tracker.init(frames[0], gt[0])
+    assert _landings(tracker, frames[1:9]) == [0, 0, 0, 0, 5, 6, 7, 8]
+    hurried = MDNetTracker(dataclasses.replace(params, fail_update_forward=True), seed=0)
+    hurried.init(frames[0], gt[0])
+    assert _landings(hurried, frames[1:9]) == [0, 2, 3, 4, 5, 6, 7, 8]
+
+
+def test_a_lost_target_gives_the_first_frames_rest_up() -> None:
+    """fail_cancels_init: frame 1 fails while the first frame's job is in flight; that job is
+    given up (its box regressor never lands) and the short-term update lands on frame 2,
+    without waiting for it; close joins it and counts its CPU."""
+    frames, gt = _sequence(n=6)
+    params = _params(init_deferred_scenes=True, init_update_delay=5, long_interval=100,
+                     success_thr=1e9, fail_update_delay=1, fail_update_forward=False,
+                     fail_cancels_init=True)
+    tracker = MDNetTracker(params, seed=0)
+    tracker.init(frames[0], gt[0])
+    inline_bbreg, first_job = tracker.bbreg, tracker._job
+    landed = [_update_weights_frame(tracker, f) for f in frames[1:6]]
+    assert landed == [0, 2, 3, 4, 5] and first_job.cancelled.is_set()
+    assert tracker.bbreg is inline_bbreg
+    tracker.close()
+    assert not first_job.thread.is_alive() and tracker.background_cpu_s > 0
+    again = _run(params, frames, gt)
+    assert np.array_equal(again, _run(params, frames, gt))
+
+
+def test_short_term_updates_run_fail_update_iters() -> None:
+    frames, gt = _sequence(n=6)
+    tracker = MDNetTracker(_params(success_thr=1e9, long_interval=100, fail_update_delay=1,
+                                   fail_update_iters=2, maxiter_update=4), seed=0)
+    tracker.init(frames[0], gt[0])
+    train = tracker._train
+    runs: list[tuple[str, int]] = []
+
+    def spy(*args: object, **kw: object) -> None:
+        runs.append((threading.current_thread().name, int(args[3])))  # type: ignore[call-overload]
+        train(*args, **kw)  # type: ignore[arg-type]
+
+    tracker._train = spy  # type: ignore[method-assign]
+    _landings(tracker, frames[1:6])
+    assert runs and {r for r in runs if r[0] == "mdnet-short"} == {("mdnet-short", 2)}
 
 
 def test_a_long_term_refresh_lands_later_unless_the_target_is_lost() -> None:
@@ -150,6 +207,7 @@ def _update_weights_frame(tracker: MDNetTracker, image: np.ndarray) -> int:
 
 @pytest.mark.parametrize("change", [{"online_update": "later"}, {"update_delay": 0},
                                     {"fail_update_delay": -1}, {"long_update_delay": -1},
+                                    {"fail_update_iters": -1},
                                     {"idle_backbone_threads": -1}, {"init_threads": -1},
                                     {"backbone_runtime": "tensorrt"}])
 def test_bad_settings_say_what_is_allowed(change: dict[str, object]) -> None:

@@ -48,6 +48,10 @@ PROFILES: dict[str, dict[str, Any]] = {
         "backbone_stride": 8,
         "backbone_blocks": 14,
         "long_update_delay": 0,
+        "fail_update_delay": 0,
+        "fail_update_iters": 0,
+        "fail_update_forward": True,
+        "fail_cancels_init": False,
     },
     "fast": {
         "collect_mode": "map",       # spec 12.1: training samples from the scoring feature map
@@ -87,6 +91,10 @@ PROFILES: dict[str, dict[str, Any]] = {
         "backbone_stride": 8,
         "backbone_blocks": 14,
         "long_update_delay": 0,
+        "fail_update_delay": 0,
+        "fail_update_iters": 0,
+        "fail_update_forward": True,
+        "fail_cancels_init": False,
     },
 }
 #: ``realtime`` = fast, with fine-tuning off the frame path (docs/live.md, "latency budget"):
@@ -100,14 +108,20 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: channels) at output stride 16; while no job trains, a frame's backbone pass takes both cores
 #: (idle_backbone_threads=2, the same boxes bit for bit). Hard negatives are ranked in bf16
 #: only where the CPU computes bf16 natively (emulated, the ranking pass is ~7x slower than
-#: fp32). Chosen on stt-synth-full's train split (docs/mdnet.md has the tables): 15 inline
-#: iterations (35 in the job) had cost the first frame's head most of its accuracy there;
-#: all 50 inline scored 3.4 more but take the first frame to ~1 s.
+#: fp32). A failed frame starts a 3-iteration short-term update that lands on the next frame
+#: (joined just before that frame's scoring); if the first frame's job is still in flight it
+#: is given up, and a long-term refresh in flight is not hurried, so no frame waits for a
+#: job that had no time to finish. Chosen on stt-synth-full's train split (docs/mdnet.md has
+#: the tables): 15 inline iterations (35 in the job) had cost the first frame's head most of
+#: its accuracy there; all 50 inline scored 3.4 more but take the first frame to ~1 s; the
+#: failed-frame updates scored +5.7 [+1.9, +9.4] AUC points over 72 paired runs.
 PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=15,
                             init_deferred_scenes=True, init_update_delay=30,
                             backbone_runtime="auto", mine_bf16="cpu", frame_threads=1,
                             backbone_stride=16, backbone_blocks=11, maxiter_update=10,
-                            long_update_delay=10, idle_backbone_threads=2, init_threads=2)
+                            long_update_delay=10, idle_backbone_threads=2, init_threads=2,
+                            fail_update_delay=1, fail_update_iters=3, fail_update_forward=False,
+                            fail_cancels_init=True)
 
 
 def cpu_has_bf16() -> bool:
@@ -267,11 +281,22 @@ class MDNetParams:
     #: ceil(update_delay * iterations / maxiter_update) frames
     update_delay: int = 5
     #: the same for the short-term update after a failed frame, where it should land sooner
-    #: (a job in flight then is brought forward to land there too); 0 = update_delay. Not
-    #: on in the realtime profile: 1 measured -2.4 [-4.5, -0.7] AUC points against the fast
-    #: profile on 12 paired runs of the train pool's validation split, update_delay alone
-    #: -0.1 [-1.3, +1.3] on the same runs
-    fail_update_delay: int = 0
+    #: (a job in flight then is brought forward to land there too, unless
+    #: fail_update_forward is off); 0 = update_delay. The realtime profile lands it on the
+    #: next frame with fail_update_iters=3 (docs/mdnet.md)
+    fail_update_delay: int | None = None
+    #: iterations of a deferred short-term update (0 = maxiter_update): fewer, so that one
+    #: landing after fail_update_delay frames has finished by then
+    fail_update_iters: int | None = None
+    #: with fail_update_delay, a failed frame also brings the job in flight (the first
+    #: frame's rest, a long-term refresh) forward to land then; off, that job lands as it
+    #: would have (a long-term refresh as under long_update_delay) and the short-term update
+    #: starts after it, so no frame waits for a job that had no time to finish
+    fail_update_forward: bool | None = None
+    #: a failed frame while the first frame's job is in flight gives that job up (it stops
+    #: at its next step; the jittered scenes, replicates and its iterations are dropped) and
+    #: starts the short-term update at once, from the head init trained inline
+    fail_cancels_init: bool | None = None
     #: the same for the long-term update (every long_interval frames, a refresh that nothing
     #: waits for), so its job has time to finish on a loaded CPU; 0 = update_delay
     long_update_delay: int | None = None
@@ -402,6 +427,9 @@ class MDNetParams:
         if self.long_update_delay < 0:
             raise ValueError("long_update_delay must be >= 0 frames (0 = update_delay), "
                              f"got {self.long_update_delay}")
+        if self.fail_update_iters < 0:
+            raise ValueError("fail_update_iters must be >= 0 (0 = maxiter_update), got "
+                             f"{self.fail_update_iters}")
         if self.fail_update_delay < 0:
             raise ValueError("fail_update_delay must be >= 0 frames (0 = update_delay), got "
                              f"{self.fail_update_delay}")

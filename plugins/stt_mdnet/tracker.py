@@ -205,6 +205,9 @@ class _Job:
         #: memory, ``reads_bank``, gathers its rows first, in its own thread): the frame path
         #: waits for it before writing to the memory's ring
         self.gathered = threading.Event()
+        #: set when the frame path has given up on the job (fail_cancels_init): it stops at
+        #: its next step and its results are never used
+        self.cancelled = threading.Event()
         if not reads_bank:
             self.gathered.set()
         self._work = work
@@ -265,6 +268,7 @@ class MDNetTracker(Tracker):
                 with self._threads(self._spare_threads):
                     runner()  # opens that session now: no frame pays for it
         self._job: _Job | None = None
+        self._abandoned: list[_Job] = []  # jobs given up on, still finishing their step
         self._pending: str | None = None
         #: thread CPU seconds of the background updates since the last ``init``
         self.background_cpu_s = 0.0
@@ -281,7 +285,8 @@ class MDNetTracker(Tracker):
         """A frame's backbone pass: ``idle_backbone_threads`` while no background job trains
         (the other core is then free), else the frame path's count. Jobs start only after
         the frame's features, so none can start during the pass."""
-        busy = self._job is not None and self._job.thread.is_alive()
+        busy = any(job.thread.is_alive() for job in
+                   ([self._job] if self._job is not None else []) + self._abandoned)
         return self._threads(0 if busy else min(self._spare_threads, self._caller_threads))
 
     @staticmethod
@@ -439,7 +444,7 @@ class MDNetTracker(Tracker):
         def work(job: _Job) -> None:
             pos, neg = tables(job)
             job.gathered.set()
-            self._train(twin, pos, neg, iters, head=head, rng=rng)
+            self._train(twin, pos, neg, iters, head=head, rng=rng, stop=job.cancelled)
 
         # a job lands update_delay frames after it was asked for per maxiter_update
         # iterations it runs: the first frame's longer rest gets proportionally longer
@@ -460,7 +465,12 @@ class MDNetTracker(Tracker):
             self._start(kind)
             return
         p = self.params
-        if kind == "short" and p.fail_update_delay:
+        if kind == "short" and self._job.kind == "init" and p.fail_cancels_init:
+            self._abandon()  # relearn now from the inline head, not after the rest lands
+            self._pending = None
+            self._start(kind)
+            return
+        if kind == "short" and p.fail_update_delay and p.fail_update_forward:
             # what is in flight lands early, then the short-term update runs
             soon = self.frame_idx + p.fail_update_delay
             self._job.land_at = min(self._job.land_at, soon)
@@ -498,7 +508,10 @@ class MDNetTracker(Tracker):
             # _collect waits for it before overwriting a slot
             return pos_flat[pos_rows], neg_flat[neg_rows]
 
-        self._defer(kind, self.opt_update, gather, self.params.maxiter_update, reads_bank=True)
+        p = self.params
+        iters = p.fail_update_iters if kind == "short" and p.fail_update_iters \
+            else p.maxiter_update
+        self._defer(kind, self.opt_update, gather, iters, reads_bank=True)
 
     def _land(self) -> None:
         """Swap in the background job's weights when its frame has come (waiting if the job
@@ -518,12 +531,21 @@ class MDNetTracker(Tracker):
             kind, self._pending = self._pending, None
             self._start(kind)
 
+    def _abandon(self) -> None:
+        """Give up on the job in flight without waiting for it: it stops at its next step
+        (joined, and its CPU counted, at ``close`` or the next ``init``)."""
+        assert self._job is not None
+        self._job.cancelled.set()
+        self._abandoned.append(self._job)
+        self._job = None
+
     def _drop_job(self) -> None:
         """Wait for a job in flight and discard it (a re-``init`` or ``close``)."""
-        if self._job is not None:
-            self._job.thread.join()
-            self.background_cpu_s += self._job.cpu_s
+        for job in ([self._job] if self._job is not None else []) + self._abandoned:
+            job.thread.join()
+            self.background_cpu_s += job.cpu_s
         self._job = None
+        self._abandoned = []
         self._pending = None
 
     def close(self) -> None:
@@ -533,7 +555,8 @@ class MDNetTracker(Tracker):
                iters: int, pos_rows: torch.Tensor | None = None,
                neg_rows: torch.Tensor | None = None, *,
                head: _NetHead | _CopyHead | None = None,
-               rng: np.random.Generator | None = None) -> None:
+               rng: np.random.Generator | None = None,
+               stop: threading.Event | None = None) -> None:
         """RT-MDNet's fine-tuning loop with hard-negative mining (spec 6.2 step 4).
 
         ``pos`` / ``neg`` are feature tables; ``*_rows`` restrict them to some rows (a bank's
@@ -556,6 +579,8 @@ class MDNetTracker(Tracker):
             neg_idx = neg_rows[neg_idx]
         params = head.params
         for it in range(iters):
+            if stop is not None and stop.is_set():
+                return
             pb = pos[pos_idx[it * p.batch_pos:(it + 1) * p.batch_pos]]
             cand = neg[neg_idx[it * n_cand:(it + 1) * n_cand]]
             if n_cand > p.batch_neg:
@@ -706,9 +731,15 @@ class MDNetTracker(Tracker):
         sub_rng = np.random.default_rng(int(self.rng.integers(2 ** 63)))
 
         def prepare(job: _Job) -> tuple[torch.Tensor, torch.Tensor]:
-            parts = [first] + [
-                self._scene_samples(self._crop_features([crop]), sc, k, samples, picks)
-                for k, (crop, sc) in enumerate(zip(crops, scenes, strict=True)) if k]
+            parts = [first]
+            for k, (crop, sc) in enumerate(zip(crops, scenes, strict=True)):
+                if job.cancelled.is_set():
+                    return pos0[:0], neg0[:0]  # given up on: train on nothing, land nothing
+                if k:
+                    fmap = self._crop_features([crop])
+                    parts.append(self._scene_samples(fmap, sc, k, samples, picks))
+            if job.cancelled.is_set():
+                return pos0[:0], neg0[:0]
             rep = self._replicate_features(plan) if plan is not None else None
             pos_f, neg_f, bb_f, bb_boxes = self._join(parts, rep)
             if len(bb_boxes) > p.n_bbreg:
@@ -789,7 +820,6 @@ class MDNetTracker(Tracker):
     def _update(self, image: np.ndarray) -> tuple[np.ndarray, float]:
         p = self.params
         self.frame_idx += 1
-        self._land()
         self.img_wh = (int(image.shape[1]), int(image.shape[0]))
         wh = self.img_wh
         cands = gen_samples("gaussian", self.target, p.n_samples, self.rng, wh, self.trans,
@@ -798,6 +828,10 @@ class MDNetTracker(Tracker):
         fmap = self._features(image, sc)
         with torch.inference_mode():
             feats = self._pool(fmap, cands, sc)
+        # a job landing now is joined only here, where its head is first needed: it has
+        # had this frame's crop and backbone pass (on the frame path's core) to finish
+        self._land()
+        with torch.inference_mode():
             with self._autocast():
                 logits = self.net.fc(feats).float()
             scores = logits[:, 1] - logits[:, 0] if p.score_mode == "margin" else logits[:, 1]
