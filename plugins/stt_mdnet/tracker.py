@@ -285,8 +285,7 @@ class MDNetTracker(Tracker):
         """A frame's backbone pass: ``idle_backbone_threads`` while no background job trains
         (the other core is then free), else the frame path's count. Jobs start only after
         the frame's features, so none can start during the pass."""
-        busy = any(job.thread.is_alive() for job in
-                   ([self._job] if self._job is not None else []) + self._abandoned)
+        busy = any(job.thread.is_alive() for job in self._unjoined_jobs())
         return self._threads(0 if busy else min(self._spare_threads, self._caller_threads))
 
     @staticmethod
@@ -539,9 +538,13 @@ class MDNetTracker(Tracker):
         self._abandoned.append(self._job)
         self._job = None
 
+    def _unjoined_jobs(self) -> list[_Job]:
+        """Jobs not joined yet: the one in flight and those given up on."""
+        return ([self._job] if self._job is not None else []) + self._abandoned
+
     def _drop_job(self) -> None:
         """Wait for a job in flight and discard it (a re-``init`` or ``close``)."""
-        for job in ([self._job] if self._job is not None else []) + self._abandoned:
+        for job in self._unjoined_jobs():
             job.thread.join()
             self.background_cpu_s += job.cpu_s
         self._job = None
@@ -733,13 +736,11 @@ class MDNetTracker(Tracker):
         def prepare(job: _Job) -> tuple[torch.Tensor, torch.Tensor]:
             parts = [first]
             for k, (crop, sc) in enumerate(zip(crops, scenes, strict=True)):
-                if job.cancelled.is_set():
-                    return pos0[:0], neg0[:0]  # given up on: train on nothing, land nothing
-                if k:
+                if k and not job.cancelled.is_set():  # given up on: no more passes
                     fmap = self._crop_features([crop])
                     parts.append(self._scene_samples(fmap, sc, k, samples, picks))
             if job.cancelled.is_set():
-                return pos0[:0], neg0[:0]
+                return pos0[:0], neg0[:0]  # train on nothing, land nothing
             rep = self._replicate_features(plan) if plan is not None else None
             pos_f, neg_f, bb_f, bb_boxes = self._join(parts, rep)
             if len(bb_boxes) > p.n_bbreg:
