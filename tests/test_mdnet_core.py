@@ -61,6 +61,23 @@ def test_roi_align_batched_maps() -> None:
         assert torch.allclose(out[i:i + 1], one, atol=1e-6)
 
 
+def test_roi_align_same_bits_for_either_memory_layout() -> None:
+    """An NCHW map (ONNX Runtime's output) and a channels-last one (torch's fast path) pool
+    to the same bits: both go through the one contiguous channel table, so which runtime
+    ran the backbone never shows in the features beyond the backbone's own output."""
+    rng = np.random.default_rng(3)
+    feat = torch.tensor(rng.standard_normal((2, 64, 13, 25)), dtype=torch.float32)
+    rois = _rois(rng, 300, 200.0)
+    bidx = torch.tensor(rng.integers(0, 2, 300))
+    nchw = roi_align_ada(feat, rois, 1.0 / 16, batch_index=bidx)
+    last = roi_align_ada(feat.contiguous(memory_format=torch.channels_last), rois, 1.0 / 16,
+                         batch_index=bidx)
+    assert torch.equal(nchw, last)
+    one = roi_align_ada(feat[0], rois, 1.0 / 16)
+    assert torch.equal(one, roi_align_ada(feat[:1].contiguous(memory_format=torch.channels_last),
+                                          rois, 1.0 / 16))
+
+
 def test_network_shapes_and_lrn() -> None:
     net = MDNet(n_branches=3).eval()
     x = torch.zeros(1, 3, 107, 107)

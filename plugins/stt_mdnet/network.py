@@ -176,10 +176,12 @@ def roi_align_ada(feat: torch.Tensor, rois: torch.Tensor, scale: float = 1.0 / 8
         index = index + offsets[:, None]
     elif n_maps != 1:
         raise ValueError(f"roi_align_ada: {n_maps} maps need a batch_index per RoI")
-    # (B*H*W, C) rows: each tap is one contiguous channel vector
+    # (B*H*W, C) rows: each tap is one contiguous channel vector. From an NCHW map (ONNX
+    # Runtime's output) the permuted view is strided, and embedding_bag's strided kernel
+    # took 6.6 ms for 256 RoIs on one thread against 0.9 ms on the copy (a 64 x 20 x 32 map:
+    # ~10 us); the two kernels round differently, by up to an ulp.
     table = feat.permute(0, 2, 3, 1).reshape(n_maps * height * width, channels)
-    if table.dtype != torch.float32:
-        table = table.float()
+    table = table.to(torch.float32).contiguous()
     points = F.embedding_bag(index, table, per_sample_weights=weight.to(table.dtype),
                              mode="sum")  # (R*a*a, C)
     grid = points.view(n_rois, aligned, aligned, channels).permute(0, 3, 1, 2)
