@@ -8,6 +8,8 @@ is not part of the tracker's time, but a camera pipeline pays it once per frame)
 
     .venv/bin/python benchmarks/latency_budget.py [--sequence lap-clipper-04]
         [--profiles fast,realtime] [--threads 2] [--tracker ours]
+
+A profile may carry parameter overrides after colons, e.g. ``realtime:fc_width=256``.
 """
 
 from __future__ import annotations
@@ -54,7 +56,8 @@ def instrument(tracker: Any, spent: dict[str, float]) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sequence", default="lap-clipper-04")
-    ap.add_argument("--profiles", default="fast,realtime")
+    ap.add_argument("--profiles", default="fast,realtime",
+                    help="comma-separated; each PROFILE[:key=value...], e.g. realtime:fc_width=256")
     ap.add_argument("--tracker", default="ours")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
@@ -71,7 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"decode (the dataset's reader, outside the tracker's time): {decode_ms:.1f} ms/frame")
     registry = default_registry()
     for profile in [p for p in args.profiles.split(",") if p]:
-        tracker = registry.make_tracker(args.tracker, {"profile": profile}, args.seed)
+        prof, *extra = profile.split(":")
+        kw = {"profile": prof, **dict(e.split("=") for e in extra)}
+        tracker = registry.make_tracker(args.tracker, kw, args.seed)
         t0 = time.perf_counter()
         tracker.init(frames[0], seq.ground_truth[0])
         init_s = time.perf_counter() - t0

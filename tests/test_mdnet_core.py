@@ -235,3 +235,41 @@ def test_shipped_names_resolve_per_backbone() -> None:
 def test_backbone_choice_is_validated() -> None:
     with pytest.raises(ValueError, match="backbone must be"):
         OursParams(backbone="resnet")  # type: ignore[arg-type]
+
+
+class _StubBackbone(torch.nn.Module):
+    stride, offset, channels = 16, 7.5, 4
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x[:, :4]
+
+
+def test_fc_width_shapes_draws_and_refusals(tmp_path: Path) -> None:
+    backbone = _StubBackbone()
+    net = MDNet(1, backbone=backbone, width=64)
+    assert net.shared_shapes() == {"fc4.0.weight": (64, 36), "fc4.0.bias": (64,),
+                                   "fc5.1.weight": (64, 64), "fc5.1.bias": (64,)}
+    assert net.fc(torch.zeros(3, 36)).shape == (3, 2)
+    assert tuple(net.branch_weight.shape) == (1, 2, 64)
+    # the untrained head is drawn under the seed at the network's own width
+    drawn = random_shared(5, net)
+    assert drawn["fc5.1.weight"].shape == (64, 64)
+    assert torch.equal(drawn["fc4.0.weight"], random_shared(5, net)["fc4.0.weight"])
+    # the cache of drawn heads tells widths apart
+    from stt_mdnet.weights import shared_for
+
+    assert shared_for("random", 5, net, "stub")["fc4.0.weight"].shape == (64, 36)
+    assert shared_for("random", 5, MDNet(1, backbone=backbone), "stub")["fc4.0.weight"].shape \
+        == (512, 36)
+    # a file of another width is refused naming the tensor and both shapes
+    wide = MDNet(1, backbone=backbone)
+    path = tmp_path / "wide.pt"
+    save_weights(path, random_shared(0, wide), backbone_id="mobilenetv2-11-s16")
+    with pytest.raises(WeightsError, match=r"fc4\.0\.weight.*\(512, 36\).*\(64, 36\)"):
+        load_shared(path, net.shared_shapes(), "mobilenetv2-11-s16")
+    with pytest.raises(ValueError, match="512 wide"):
+        MDNet(1, width=256)
+    with pytest.raises(ValueError, match="fc_width"):
+        OursParams(backbone="vggm", fc_width=256)
+    with pytest.raises(ValueError, match="fc_width"):
+        OursParams(fc_width=0)

@@ -156,6 +156,9 @@ class MDNetParams:
     #: untrained fc layers (otb-sample, seeds 0-2): 30 -> 40.4 % AUC, 70 -> 46.4, 150 -> 49.6,
     #: 300 -> 42.9, 600 -> 50.2 (docs/mdnet.md)
     feat_scale: float = 150.0
+    #: units of fc4 and fc5 (RT-MDNet: 512). Only on a frozen backbone, whose head ships
+    #: untrained (drawn under init_seed), so its width is free; a weights file must match it
+    fc_width: int = 512
     #: shipped weights name (``ours``, ``rtmdnet``, ``ours-noinst``, ``random``) or a file path;
     #: an official RT-MDNet / py-MDNet ``{'shared_layers': ...}`` file is accepted too (vggm).
     #: ``random`` = untrained layers drawn under ``init_seed`` (fc4-fc5 on mobilenetv2; the
@@ -445,6 +448,9 @@ class MDNetParams:
         if self.backbone_runtime not in ("torch", "onnxruntime", "auto"):
             raise ValueError("backbone_runtime must be 'torch', 'onnxruntime' or 'auto', got "
                              f"{self.backbone_runtime!r}")
+        if self.fc_width < 1 or (self.backbone == "vggm" and self.fc_width != 512):
+            raise ValueError(f"fc_width must be >= 1 (512 on vggm, RT-MDNet's layers), got "
+                             f"{self.fc_width}")
         if self.n_samples < self.top_k or self.top_k < 1:
             raise ValueError(f"need 1 <= top_k <= n_samples, got {self.top_k}, {self.n_samples}")
 

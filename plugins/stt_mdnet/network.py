@@ -47,8 +47,14 @@ class MDNet(nn.Module):
     ``offset + stride * i``; fc4 takes the ``in_dim = channels * 9`` pooled RoI features.
     """
 
-    def __init__(self, n_branches: int = 1, backbone: nn.Module | None = None) -> None:
+    def __init__(self, n_branches: int = 1, backbone: nn.Module | None = None,
+                 width: int = 512) -> None:
         super().__init__()
+        if backbone is None and width != 512:
+            raise ValueError(f"VGG-M's fc4-fc5 are RT-MDNet's 512 wide, got width={width}")
+        if width < 1:
+            raise ValueError(f"fc4-fc5 width must be >= 1, got {width}")
+        self.width = int(width)
         if backbone is None:
             self.conv1 = nn.Sequential(nn.Conv2d(3, 96, 7, stride=2), nn.ReLU(), LRN(),
                                        nn.MaxPool2d(3, 2))
@@ -61,10 +67,10 @@ class MDNet(nn.Module):
             self.offset = float(backbone.offset)
             channels = int(backbone.channels)
         self.in_dim = channels * 9
-        self.fc4 = nn.Sequential(nn.Linear(self.in_dim, 512), nn.ReLU())
-        self.fc5 = nn.Sequential(nn.Dropout(0.5), nn.Linear(512, 512), nn.ReLU())
+        self.fc4 = nn.Sequential(nn.Linear(self.in_dim, width), nn.ReLU())
+        self.fc5 = nn.Sequential(nn.Dropout(0.5), nn.Linear(width, width), nn.ReLU())
         self.branch_dropout = nn.Dropout(0.5)
-        self.branch_weight = nn.Parameter(torch.empty(n_branches, 2, 512))
+        self.branch_weight = nn.Parameter(torch.empty(n_branches, 2, width))
         self.branch_bias = nn.Parameter(torch.empty(n_branches, 2))
         self.reset_branches(n_branches)
 
@@ -74,8 +80,8 @@ class MDNet(nn.Module):
 
     def reset_branches(self, n_branches: int, generator: torch.Generator | None = None) -> None:
         """Fresh fc6 branches with nn.Linear's default init (RT leaves fc6 at the default)."""
-        bound = 1.0 / math.sqrt(512)
-        w = torch.empty(n_branches, 2, 512).uniform_(-bound, bound, generator=generator)
+        bound = 1.0 / math.sqrt(self.width)
+        w = torch.empty(n_branches, 2, self.width).uniform_(-bound, bound, generator=generator)
         b = torch.empty(n_branches, 2).uniform_(-bound, bound, generator=generator)
         self.branch_weight = nn.Parameter(w)
         self.branch_bias = nn.Parameter(b)
@@ -107,8 +113,9 @@ class MDNet(nn.Module):
         from their own package)."""
         if self.is_vggm:
             return dict(SHARED_SHAPES)
-        return {"fc4.0.weight": (512, self.in_dim), "fc4.0.bias": (512,),
-                "fc5.1.weight": (512, 512), "fc5.1.bias": (512,)}
+        w = self.width
+        return {"fc4.0.weight": (w, self.in_dim), "fc4.0.bias": (w,),
+                "fc5.1.weight": (w, w), "fc5.1.bias": (w,)}
 
     def shared_state(self) -> dict[str, torch.Tensor]:
         """The tensors of :meth:`shared_shapes`."""

@@ -23,7 +23,8 @@ __all__ = ["WEIGHTS_DIR", "WeightsError", "build_network", "load_shared", "rando
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 FORMAT = "stt_mdnet/2"
 
-_cache: dict[tuple[str, str, int], dict[str, torch.Tensor]] = {}  # (stamp, backbone, seed)
+# (file stamp, backbone, seed, shapes): the head drawn at one width is not served at another
+_cache: dict[tuple[str, str, int, str], dict[str, torch.Tensor]] = {}
 _backbones: dict[tuple[int, int, float, bool], torch.nn.Module] = {}
 
 
@@ -51,7 +52,7 @@ def build_network(params: Any, n_branches: int = 1) -> MDNet:
         if channels_last:
             backbone = backbone.to(memory_format=torch.channels_last)
         _backbones[key] = backbone
-    return MDNet(n_branches, backbone=_backbones[key])
+    return MDNet(n_branches, backbone=_backbones[key], width=params.fc_width)
 
 
 def random_shared(seed: int = 0, net: MDNet | None = None) -> dict[str, torch.Tensor]:
@@ -69,7 +70,7 @@ def random_shared(seed: int = 0, net: MDNet | None = None) -> dict[str, torch.Te
                 torch.nn.init.kaiming_normal_(conv.weight, nonlinearity="relu")
                 torch.nn.init.zeros_(conv.bias)
         else:  # the frozen backbone draws nothing: fc4-fc5 get the constructor's draws
-            fresh = MDNet(n_branches=1, backbone=net.backbone)
+            fresh = MDNet(n_branches=1, backbone=net.backbone, width=net.width)
     return {k: v.detach().clone() for k, v in fresh.shared_state().items()}
 
 
@@ -181,9 +182,9 @@ def shared_for(name: str, init_seed: int = 0, net: MDNet | None = None,
     # a rewritten file (the trainer's checkpoints) must not be served from the cache
     st = path.stat() if path is not None else None
     stamp = f"{path}:{st.st_mtime_ns}:{st.st_size}" if st is not None else "random"
-    key = (stamp, backbone_id, init_seed)
+    shapes = net.shared_shapes() if net is not None else None
+    key = (stamp, backbone_id, init_seed, str(shapes))
     if key not in _cache:
-        shapes = net.shared_shapes() if net is not None else None
         _cache[key] = random_shared(init_seed, net) if path is None else \
             load_shared(path, shapes, backbone_id)
     return _cache[key]
