@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 from stt_dsst import plugin
-from stt_dsst.features import Sampler, fhog, rfft2
+from stt_dsst.features import RegionSampler, Sampler, fhog, rfft2
 
 from stt_bench.boxes import iou
 from stt_bench.contract.tracker import ParameterError, Tracker, TrackerSpec, build_params
@@ -124,3 +124,16 @@ def test_large_target_downsampled() -> None:
     small = make("dsst", translation_model_max_area="400")
     boxes = run(small, frames, gt)
     assert small.resize < 1.0 and iou(boxes, gt).mean() > 0.5
+
+
+def test_region_sampler_equals_full_frame_sampler() -> None:
+    """Cutting the frame before building the pyramid changes no sample, borders included."""
+    rng = np.random.default_rng(4)
+    frame = rng.integers(0, 256, (150, 230, 3), dtype=np.uint8)
+    full = Sampler(frame)
+    for _ in range(60):
+        cx, cy = rng.uniform(-30, 260), rng.uniform(-30, 180)
+        w, h = rng.uniform(8, 160, 2)
+        region = RegionSampler(frame, cx, cy, w / 2, h / 2, max(w / 12, h / 10))
+        np.testing.assert_array_equal(region.sample(cx, cy, w, h, 12, 10),
+                                      full.sample(cx, cy, w, h, 12, 10))

@@ -8,9 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from stt_dsst.features import Sampler
 from stt_eco import fourier, plugin
-from stt_eco.features import CN_ROWS, RegionSampler, colour_block
+from stt_eco.features import CN_ROWS, colour_block
 from stt_eco.optimize import apply_reg
 from stt_eco.sample_space import SampleSpace
 from stt_eco.tracker import ECOParams, ECOTracker
@@ -151,19 +150,6 @@ def test_sample_space_merges_and_keeps_its_gram_matrix() -> None:
     off = ~np.eye(4, dtype=bool)
     np.testing.assert_allclose(space.distance[off], np.maximum(dist, 0)[off], rtol=1e-4,
                                atol=1e-3)
-
-
-def test_region_sampler_equals_full_frame_sampler() -> None:
-    """Cutting the frame before building the pyramid changes no sample, borders included."""
-    rng = np.random.default_rng(4)
-    frame = rng.integers(0, 256, (150, 230, 3), dtype=np.uint8)
-    full = Sampler(frame)
-    for _ in range(60):
-        cx, cy = rng.uniform(-30, 260), rng.uniform(-30, 180)
-        w, h = rng.uniform(8, 160, 2)
-        region = RegionSampler(frame, cx, cy, w / 2, h / 2, max(w / 12, h / 10))
-        np.testing.assert_array_equal(region.sample(cx, cy, w, h, 12, 10),
-                                      full.sample(cx, cy, w, h, 12, 10))
 
 
 # --- colour table -----------------------------------------------------------------------

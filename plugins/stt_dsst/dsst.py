@@ -27,18 +27,24 @@ import cv2
 import numpy as np
 
 from stt_bench.contract import Tracker, initial_box
-from stt_dsst.features import Sampler, fhog, gaussian_label, grey_cells, hann, rfft2
+from stt_dsst.features import RegionSampler, Sampler, fhog, gaussian_label, grey_cells, hann, rfft2
 
 __all__ = ["DSSTParams", "DSSTTracker", "as_unit", "frame_sampler"]
 
 
-def frame_sampler(image: np.ndarray, colour: bool) -> Sampler:
-    """A Sampler over the RGB uint8 frame, or over its grey version (converted once)."""
+def frame_sampler(image: np.ndarray, colour: bool,
+                  region: tuple[float, float, float, float, float] | None = None
+                  ) -> Sampler | RegionSampler:
+    """A Sampler over the RGB uint8 frame, or over its grey version (converted once).
+
+    ``region`` = (cx, cy, half_w, half_h, shrink): only samples within that box, shrunk by
+    at most ``shrink``, will be read, so the pyramid is built over that part of the frame only
+    (RegionSampler: the same samples)."""
     if image.ndim != 3 or image.shape[2] != 3:
         raise ValueError(f"expected an H x W x 3 RGB image, got shape {image.shape}")
     if not colour:
         image = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2GRAY)
-    return Sampler(image)
+    return Sampler(image) if region is None else RegionSampler(image, *region)
 
 
 def as_unit(patch: np.ndarray) -> np.ndarray:

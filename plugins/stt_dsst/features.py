@@ -15,7 +15,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["Sampler", "fhog", "gaussian_label", "grey_cells", "hann", "rfft2"]
+__all__ = ["RegionSampler", "Sampler", "fhog", "gaussian_label", "grey_cells", "hann", "rfft2"]
 
 _ORIENT = 18  # contrast-sensitive bins over 360 degrees
 _CLIP = 0.2
@@ -73,6 +73,44 @@ class Sampler:
         return cv2.warpAffine(image, m, (out_w, out_h),
                               flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                               borderMode=cv2.BORDER_REPLICATE)
+
+
+class RegionSampler:
+    """A Sampler restricted to the part of the frame that some regions need.
+
+    The Sampler builds its anti-aliasing pyramid (cv2.pyrDown) over the whole frame as soon as
+    one region shrinks by 2x or more, which the scale filter's patches do on every frame of a
+    large target: about 1 ms for 640 x 360, 4 ms for 1280 x 720. Here the frame is cut to the
+    regions' bounding box plus a margin covering the pyramid's and the bilinear kernel's reach,
+    with its origin on a multiple of 32 pixels so that every pyramid level's grid is the
+    full frame's: samples are the same as the full-frame Sampler's (where the cut reaches the
+    frame's border it is the frame's border, replicated the same way).
+    """
+
+    _ALIGN = 32
+
+    def __init__(self, frame: np.ndarray, cx: float, cy: float, half_w: float, half_h: float,
+                 shrink: float) -> None:
+        h, w = frame.shape[:2]
+        if shrink < 2.0:  # no pyramid: the whole frame costs nothing
+            self.x0 = self.y0 = 0
+            self.sampler = Sampler(frame)
+            return
+        margin = 8.0 * shrink + 4.0  # pyrDown's 5-tap kernel per level, bilinear at the last
+        a = self._ALIGN
+        x0 = int(np.floor((cx - half_w - margin) / a)) * a
+        y0 = int(np.floor((cy - half_h - margin) / a)) * a
+        x0 = min(max(x0, 0), (max(w - 1, 0) // a) * a)
+        y0 = min(max(y0, 0), (max(h - 1, 0) // a) * a)
+        x1 = min(max(int(np.ceil(cx + half_w + margin)), x0 + 1), w)
+        y1 = min(max(int(np.ceil(cy + half_h + margin)), y0 + 1), h)
+        self.x0, self.y0 = x0, y0
+        self.sampler = Sampler(frame[y0:y1, x0:x1])
+
+    def sample(self, cx: float, cy: float, w: float, h: float, out_w: int, out_h: int
+               ) -> np.ndarray:
+        """As Sampler.sample, in frame coordinates."""
+        return self.sampler.sample(cx - self.x0, cy - self.y0, w, h, out_w, out_h)
 
 
 def _cell_mean(x: np.ndarray, cell: int) -> np.ndarray:

@@ -20,9 +20,7 @@ import cv2
 import numpy as np
 from stt_dsst.dsst import as_unit
 from stt_dsst.fdsst import upsample_1d
-from stt_dsst.features import fhog, hann
-
-from stt_eco.features import RegionSampler
+from stt_dsst.features import RegionSampler, fhog, hann
 
 __all__ = ["ScaleFilter", "orthonormal_basis"]
 

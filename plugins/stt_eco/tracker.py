@@ -50,11 +50,11 @@ from typing import Any, Literal
 import numpy as np
 from stt_dsst.dsst import as_unit, frame_sampler
 from stt_dsst.fdsst import top_eigenvectors
-from stt_dsst.features import fhog, hann
+from stt_dsst.features import RegionSampler, fhog, hann
 
 from stt_bench.contract import Tracker, initial_box
 from stt_eco import fourier
-from stt_eco.features import RegionSampler, colour_block, is_grey, load_cn_table, normalise
+from stt_eco.features import colour_block, is_grey, load_cn_table, normalise
 from stt_eco.optimize import (
     CGState,
     Geometry,

@@ -34,7 +34,7 @@ import numpy as np
 import torch
 from stt_backbones.runtime import frozen_runner
 from stt_dsst.dsst import frame_sampler
-from stt_dsst.features import Sampler, hann
+from stt_dsst.features import RegionSampler, Sampler, hann
 
 from stt_bench.contract import Tracker, initial_box
 from stt_siamfc.config import SiamFCParams
@@ -43,8 +43,8 @@ from stt_siamfc.weights import build_network
 __all__ = ["SiamFCTracker", "crop_square"]
 
 
-def crop_square(frames: Sampler, image_wh: tuple[int, int], centre: np.ndarray, side: float,
-                out: int, fill: np.ndarray | None) -> np.ndarray:
+def crop_square(frames: Sampler | RegionSampler, image_wh: tuple[int, int], centre: np.ndarray,
+                side: float, out: int, fill: np.ndarray | None) -> np.ndarray:
     """The ``side``-pixel square around ``centre`` resampled to ``out`` x ``out`` (uint8 RGB).
 
     Outside the frame, ``fill`` (a colour) replaces the Sampler's replicated border: output
@@ -96,7 +96,7 @@ class SiamFCTracker(Tracker):
             x = x.contiguous(memory_format=torch.channels_last)
         return x
 
-    def _crop(self, frames: Sampler, side: float, out: int) -> np.ndarray:
+    def _crop(self, frames: Sampler | RegionSampler, side: float, out: int) -> np.ndarray:
         return crop_square(frames, self.image_wh, self.center, side, out, self.fill)
 
     # --- the Tracker contract --------------------------------------------------------------
@@ -121,9 +121,14 @@ class SiamFCTracker(Tracker):
 
     def update(self, image: np.ndarray) -> tuple[np.ndarray, float]:
         p, net = self.params, self.net
-        frames = frame_sampler(image, colour=True)
-        self.image_wh = (int(image.shape[1]), int(image.shape[0]))
         sides = self.x_sz * self.scale_factors
+        # the pyramid over the search squares' part of the frame only: a 1080p frame's
+        # pyrDown was ~5 ms of the frame, for the same samples
+        half = float(sides.max()) / 2.0
+        region = (float(self.center[0]), float(self.center[1]), half, half,
+                  float(sides.max()) / p.instance_size)
+        frames = frame_sampler(image, colour=True, region=region)
+        self.image_wh = (int(image.shape[1]), int(image.shape[0]))
         x = self._tensor([self._crop(frames, s, p.instance_size) for s in sides])
         with torch.no_grad():
             corr = net.correlation(self.kernel, self.backbone(x))
