@@ -344,3 +344,15 @@ def test_split_first_frame_reruns_give_the_same_boxes() -> None:
 def test_init_update_delay_must_not_be_negative() -> None:
     with pytest.raises(ValueError, match="init_update_delay"):
         OursParams(init_update_delay=-1)
+
+
+def test_ridge_fc6_in_the_split_first_frame_is_used_and_repeatable() -> None:
+    """init_fc6=ridge with the first frame split: the head that scores frame 1 starts from
+    the ridge fit (other boxes than a random fc6 gives), and reruns give the same boxes."""
+    frames, gt = _sequence(n=8)
+    params = _params(init_deferred_scenes=True, init_update_delay=5, init_fc6="ridge",
+                     maxiter_init=6, init_deferred_iters=4)
+    ridge = _run(params, frames, gt)
+    assert np.array_equal(ridge, _run(params, frames, gt))
+    assert not np.array_equal(ridge, _run(dataclasses.replace(params, init_fc6="random"),
+                                          frames, gt))

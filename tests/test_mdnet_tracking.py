@@ -116,3 +116,26 @@ def test_registry_lists_three_trackers() -> None:
     assert set(specs) == {"ours", "rtmdnet", "ours-noinst"}
     tracker = specs["rtmdnet"].factory(specs["rtmdnet"].params(weights="random"), 0)
     assert tracker.params.loss == "ce" and tracker.name == "rtmdnet"
+
+
+def test_ridge_fc6_separates_the_first_frames_samples() -> None:
+    """init_fc6=ridge: before any iteration, the positive logit (the tracker's score) is
+    higher on the first frame's positives than on its negatives, and the fit is repeatable."""
+    from stt_mdnet.tracker import MDNetTracker
+
+    tracker = MDNetTracker(OursParams(weights="random", init_fc6="ridge"), seed=0)
+    rng = np.random.default_rng(0)
+    dim = tracker.net.in_dim
+    centre = torch.tensor(rng.uniform(0, 1, dim), dtype=torch.float32)
+    pos = centre + 0.1 * torch.tensor(rng.standard_normal((40, dim)), dtype=torch.float32)
+    neg = torch.tensor(rng.uniform(0, 1, (160, dim)), dtype=torch.float32)
+    tracker._fit_fc6(pos, neg)
+    with torch.no_grad():
+        score = tracker.net.fc(torch.cat([pos, neg]))[:, 1]
+    assert score[:40].min() > score[40:].max()
+    assert score[:40].mean() > 0 > score[40:].mean()
+    first = tracker.net.branch_weight.detach().clone()
+    tracker._fit_fc6(pos, neg)
+    assert torch.equal(first, tracker.net.branch_weight)
+    with pytest.raises(ValueError, match="init_fc6"):
+        OursParams(init_fc6="lda")  # type: ignore[arg-type]

@@ -52,6 +52,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "fail_update_iters": 0,
         "fail_update_forward": True,
         "fail_cancels_init": False,
+        "init_fc6": "random",
     },
     "fast": {
         "collect_mode": "map",       # spec 12.1: training samples from the scoring feature map
@@ -95,6 +96,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "fail_update_iters": 0,
         "fail_update_forward": True,
         "fail_cancels_init": False,
+        "init_fc6": "random",
     },
 }
 #: ``realtime`` = fast, with fine-tuning off the frame path (docs/live.md, "latency budget"):
@@ -306,6 +308,12 @@ class MDNetParams:
     #: with deferred updates, this many of the first frame's maxiter_init iterations run in
     #: the background (landing at frame update_delay) instead of inside init
     init_deferred_iters: int | None = None
+    #: fc6 before the first frame's iterations: "random" (nn.Linear's init, RT-MDNet's) or
+    #: "ridge", the class-balanced ridge regression of +-1 on the first frame's fc5
+    #: features (inline samples), so fewer iterations start from a head that already
+    #: separates them; ``init_ridge`` is the penalty relative to the features' mean energy
+    init_fc6: Literal["random", "ridge"] | None = None
+    init_ridge: float = 0.1
     #: with deferred first-frame iterations, also leave the backbone passes of the jittered
     #: scenes and the replicate crops to that background job: init pools and trains on the
     #: plain scene's samples only, and the job trains on all of them and refits the box
@@ -451,6 +459,9 @@ class MDNetParams:
         if self.fc_width < 1 or (self.backbone == "vggm" and self.fc_width != 512):
             raise ValueError(f"fc_width must be >= 1 (512 on vggm, RT-MDNet's layers), got "
                              f"{self.fc_width}")
+        if self.init_fc6 not in ("random", "ridge") or not self.init_ridge > 0:
+            raise ValueError(f"init_fc6 must be 'random' or 'ridge' and init_ridge > 0, got "
+                             f"{self.init_fc6!r}, {self.init_ridge}")
         if self.n_samples < self.top_k or self.top_k < 1:
             raise ValueError(f"need 1 <= top_k <= n_samples, got {self.top_k}, {self.n_samples}")
 

@@ -666,6 +666,7 @@ class MDNetTracker(Tracker):
             if len(bb_boxes) > p.n_bbreg:
                 keep = self.rng.permutation(len(bb_boxes))[:p.n_bbreg]
                 bb_f, bb_boxes = bb_f[torch.from_numpy(keep)], bb_boxes[keep]
+            self._fit_fc6(pos_f, neg_f)
             self._train(self.opt_init, pos_f, neg_f, p.maxiter_init - later)
             self.frame_idx = 0
             if later:  # the rest of the first frame's training, off the frame path
@@ -683,6 +684,31 @@ class MDNetTracker(Tracker):
         self.trans = p.trans_f
         self.n_fail = 0
         self.fail_run = 0  # consecutive failed frames up to now
+
+    @torch.no_grad()
+    def _fit_fc6(self, pos: torch.Tensor, neg: torch.Tensor) -> None:
+        """``init_fc6=ridge``: fc6 from a class-balanced ridge regression of +1 (positives)
+        and -1 (negatives) on the first frame's fc5 features, split as +-f / 2 over the two
+        logits so that the positive logit (the tracker's score) is f / 2."""
+        p = self.params
+        if p.init_fc6 != "ridge" or len(pos) == 0 or len(neg) == 0:
+            return
+        self.net.eval()
+        h = self.net.fc5(self.net.fc4(torch.cat([pos, neg]))).double()
+        h = torch.cat([h, torch.ones(len(h), 1, dtype=h.dtype)], dim=1)  # a bias column
+        y = torch.cat([torch.ones(len(pos)), -torch.ones(len(neg))]).double()
+        w = torch.cat([torch.full((len(pos),), 0.5 / len(pos)),
+                       torch.full((len(neg),), 0.5 / len(neg))]).double()
+        gram = h.t() @ (h * w[:, None])
+        penalty = torch.eye(len(gram), dtype=h.dtype) * (
+            p.init_ridge * float(gram.diagonal()[:-1].mean()))
+        penalty[-1, -1] = 0.0  # the bias is not shrunk
+        coef = torch.linalg.solve(gram + penalty, h.t() @ (w * y))
+        f = coef.float() / 2.0
+        self.net.branch_weight[0, 1] = f[:-1]
+        self.net.branch_weight[0, 0] = -f[:-1]
+        self.net.branch_bias[0, 1] = f[-1]
+        self.net.branch_bias[0, 0] = -f[-1]
 
     def _pick_pairs(self, n: int, n_scenes: int, want: int) -> tuple[np.ndarray, np.ndarray]:
         """(scene index, sample index) of ``want`` random (sample, scene) pairs."""
@@ -728,6 +754,7 @@ class MDNetTracker(Tracker):
             fmap0 = self._crop_features(crops[:1])
         first = self._scene_samples(fmap0, scenes[0], 0, samples, picks)
         pos0, neg0, bb0, bb_boxes0 = first
+        self._fit_fc6(pos0, neg0)
         self._train(self.opt_init, pos0, neg0, p.maxiter_init - later)
         if p.bbreg and len(bb_boxes0) > 1:
             self.bbreg.fit(bb0, bb_boxes0, target)
