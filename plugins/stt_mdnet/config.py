@@ -102,10 +102,11 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: ``realtime`` = fast, with fine-tuning off the frame path (docs/live.md, "latency budget"):
 #: updates train in a background thread and land update_delay frames later (the long-term
 #: refresh long_update_delay = 10 frames later, unless the target is lost) and run 10
-#: iterations, not 15. The first frame runs the backbone on its plain scene only and trains
-#: 35 of its 50 iterations on its samples inline, on both cores (init_threads=2); the
-#: background job pools the jittered scenes and replicates, trains the other 15 on all of
-#: them and refits the box regressor, landing at frame 30. The frozen backbone runs in ONNX
+#: iterations, not 15. The first frame runs the backbone on its plain scene only, fits fc6
+#: to its samples by ridge regression (init_fc6) and trains 10 of its 50 iterations on them
+#: inline, on both cores (init_threads=2); the background job pools the jittered scenes and
+#: replicates, trains the other 40 on all of them and refits the box regressor, landing at
+#: frame 60. The frozen backbone runs in ONNX
 #: Runtime where it is installed (torch otherwise): MobileNetV2's first 11 blocks (64
 #: channels) at output stride 16; while no job trains, a frame's backbone pass takes both cores
 #: (idle_backbone_threads=2, the same boxes bit for bit). Hard negatives are ranked in bf16
@@ -114,16 +115,18 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: (joined just before that frame's scoring); if the first frame's job is still in flight it
 #: is given up, and a long-term refresh in flight is not hurried, so no frame waits for a
 #: job that had no time to finish. Chosen on stt-synth-full's train split (docs/mdnet.md has
-#: the tables): 15 inline iterations (35 in the job) had cost the first frame's head most of
-#: its accuracy there; all 50 inline scored 3.4 more but take the first frame to ~1 s; the
-#: failed-frame updates scored +5.7 [+1.9, +9.4] AUC points over 72 paired runs.
-PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=15,
-                            init_deferred_scenes=True, init_update_delay=30,
+#: the tables): 15 inline iterations from a random fc6 had cost the first frame's head most
+#: of its accuracy there; from the ridge fit, 10 inline (the job landing at 60, so that its
+#: 40 iterations are done by then) scored 0.7 [-3.6, +2.5] AUC points below 35 inline
+#: over 72 paired runs for a first frame ~0.25 s shorter; the failed-frame updates scored
+#: +5.7 [+1.9, +9.4].
+PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=40,
+                            init_deferred_scenes=True, init_update_delay=60,
                             backbone_runtime="auto", mine_bf16="cpu", frame_threads=1,
                             backbone_stride=16, backbone_blocks=11, maxiter_update=10,
                             long_update_delay=10, idle_backbone_threads=2, init_threads=2,
                             fail_update_delay=1, fail_update_iters=3, fail_update_forward=False,
-                            fail_cancels_init=True)
+                            fail_cancels_init=True, init_fc6="ridge")
 
 
 def cpu_has_bf16() -> bool:
