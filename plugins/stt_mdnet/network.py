@@ -130,7 +130,7 @@ def _roi_taps(rois: torch.Tensor, height: int, width: int, scale: float, aligned
     In float32 numpy, not torch: the same IEEE operations in the same order, so the same
     bits. The RoI axis is kept last until the final copy, so every elementwise loop runs
     over R values; ~40 small torch ops (or numpy ones broadcasting over axes of 2) took
-    1.5 ms a call on the frame path, this ~0.3 ms.
+    1.65 ms a call on the frame path, this 0.47 ms (lap-grasper-01's calls, interleaved).
     """
     f32 = np.float32
     r = rois.detach().to(torch.float32).cpu().numpy()

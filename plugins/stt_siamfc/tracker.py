@@ -124,9 +124,9 @@ class SiamFCTracker(Tracker):
         sides = self.x_sz * self.scale_factors
         # the pyramid over the search squares' part of the frame only: a 1080p frame's
         # pyrDown was ~5 ms of the frame, for the same samples
-        half = float(sides.max()) / 2.0
-        region = (float(self.center[0]), float(self.center[1]), half, half,
-                  float(sides.max()) / p.instance_size)
+        largest = float(sides.max())
+        region = (float(self.center[0]), float(self.center[1]), largest / 2.0, largest / 2.0,
+                  largest / p.instance_size)
         frames = frame_sampler(image, colour=True, region=region)
         self.image_wh = (int(image.shape[1]), int(image.shape[0]))
         x = self._tensor([self._crop(frames, s, p.instance_size) for s in sides])
