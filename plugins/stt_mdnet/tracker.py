@@ -32,6 +32,9 @@ from stt_mdnet.network import roi_align_ada
 from stt_mdnet.sampling import gen_samples, iou_one
 from stt_mdnet.weights import build_network, shared_for
 
+#: replicate crops per backbone pass in a background job (it can stop between passes)
+REPLICATE_CHUNK = 5
+
 __all__ = ["MDNetTracker"]
 
 
@@ -768,7 +771,9 @@ class MDNetTracker(Tracker):
                     parts.append(self._scene_samples(fmap, sc, k, samples, picks))
             if job.cancelled.is_set():
                 return pos0[:0], neg0[:0]  # train on nothing, land nothing
-            rep = self._replicate_features(plan) if plan is not None else None
+            rep = self._replicate_features(plan, job.cancelled) if plan is not None else None
+            if job.cancelled.is_set():
+                return pos0[:0], neg0[:0]
             pos_f, neg_f, bb_f, bb_boxes = self._join(parts, rep)
             if len(bb_boxes) > p.n_bbreg:
                 keep = sub_rng.permutation(len(bb_boxes))[:p.n_bbreg]
@@ -826,11 +831,25 @@ class MDNetTracker(Tracker):
     @torch.no_grad()
     def _replicate_features(self, plan: tuple[list[np.ndarray], list[_Scene],
                                               list[np.ndarray], list[np.ndarray],
-                                              list[np.ndarray]]
+                                              list[np.ndarray]],
+                            stop: threading.Event | None = None
                             ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, np.ndarray]:
-        """The replicates' features: one batched backbone pass, then each crop's samples."""
+        """The replicates' features: batched backbone passes, then each crop's samples.
+
+        A background job (``stop`` given) passes REPLICATE_CHUNK crops at a time and stops
+        between passes once given up on: the 25 crops in one pass were ~90 ms of a core that
+        a cancelled job kept from the frames after it (the outputs are the same bits).
+        """
         crops, scenes, pos_l, neg_l, bb_l = plan
-        fmaps = self._crop_features(crops)
+        if stop is None:
+            fmaps = self._crop_features(crops)
+        else:
+            chunks = []
+            for s in range(0, len(crops), REPLICATE_CHUNK):
+                if stop.is_set():
+                    return torch.zeros(0), torch.zeros(0), torch.zeros(0), np.zeros((0, 4))
+                chunks.append(self._crop_features(crops[s:s + REPLICATE_CHUNK]))
+            fmaps = torch.cat(chunks)
         pooled: list[list[torch.Tensor]] = [[], [], []]
         for i, sc in enumerate(scenes):
             fm = fmaps[i:i + 1]
