@@ -117,10 +117,10 @@ def test_inline_default_is_unchanged() -> None:
     assert (rt.maxiter_update, OursParams().maxiter_update) == (10, 15)
     assert (rt.long_update_delay, OursParams().long_update_delay) == (10, 0)
     assert (rt.fail_update_delay, rt.fail_update_iters, rt.fail_update_forward,
-            rt.fail_cancels_init) == (1, 3, False, True)
+            rt.fail_cancels_init, rt.fail_cancels_long) == (1, 3, False, True, True)
     fast = OursParams()
     assert (fast.fail_update_delay, fast.fail_update_iters, fast.fail_update_forward,
-            fast.fail_cancels_init) == (0, 0, True, False)
+            fast.fail_cancels_init, fast.fail_cancels_long) == (0, 0, True, False, False)
 
 
 def test_a_lost_target_relearns_on_the_next_frame() -> None:
@@ -356,3 +356,22 @@ def test_ridge_fc6_in_the_split_first_frame_is_used_and_repeatable() -> None:
     assert np.array_equal(ridge, _run(params, frames, gt))
     assert not np.array_equal(ridge, _run(dataclasses.replace(params, init_fc6="random"),
                                           frames, gt))
+
+
+def test_a_lost_target_gives_a_long_term_refresh_up() -> None:
+    """fail_cancels_long: frame 5 fails while the long-term refresh asked for at frame 3 is
+    in flight (due at 9); that job is given up, not hurried, and the short-term updates land
+    one frame after each failed frame asks for one."""
+    frames, gt = _sequence(n=8)
+    params = _params(long_interval=2, success_thr=-1e9, long_update_delay=6,
+                     fail_update_delay=1, fail_update_forward=False, fail_cancels_long=True)
+    tracker = MDNetTracker(params, seed=0)
+    tracker.init(frames[0], gt[0])
+    landed = [_update_weights_frame(tracker, f) for f in frames[1:5]]
+    refresh = tracker._job
+    assert landed == [0, 0, 3, 3] and refresh.kind == "long" and refresh.land_at == 9
+    tracker.params = dataclasses.replace(params, success_thr=1e9)  # from frame 5: lost
+    landed += [_update_weights_frame(tracker, f) for f in frames[5:8]]
+    assert landed == [0, 0, 3, 3, 3, 6, 7] and refresh.cancelled.is_set()
+    tracker.close()
+    assert not refresh.thread.is_alive()

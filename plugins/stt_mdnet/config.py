@@ -52,6 +52,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "fail_update_iters": 0,
         "fail_update_forward": True,
         "fail_cancels_init": False,
+        "fail_cancels_long": False,
         "init_fc6": "random",
     },
     "fast": {
@@ -96,6 +97,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "fail_update_iters": 0,
         "fail_update_forward": True,
         "fail_cancels_init": False,
+        "fail_cancels_long": False,
         "init_fc6": "random",
     },
 }
@@ -112,9 +114,9 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: (idle_backbone_threads=2, the same boxes bit for bit). Hard negatives are ranked in bf16
 #: only where the CPU computes bf16 natively (emulated, the ranking pass is ~7x slower than
 #: fp32). A failed frame starts a 3-iteration short-term update that lands on the next frame
-#: (joined just before that frame's scoring); if the first frame's job is still in flight it
-#: is given up, and a long-term refresh in flight is not hurried, so no frame waits for a
-#: job that had no time to finish. Chosen on stt-synth-full's train split (docs/mdnet.md has
+#: (joined just before that frame's scoring); a job still in flight then (the first frame's,
+#: or a long-term refresh) is given up, not hurried, so no frame waits for a job that had no
+#: time to finish. Chosen on stt-synth-full's train split (docs/mdnet.md has
 #: the tables): 15 inline iterations from a random fc6 had cost the first frame's head most
 #: of its accuracy there; from the ridge fit, 10 inline (the job landing at 60, so that its
 #: 40 iterations are done by then) scored 0.7 [-3.6, +2.5] AUC points below 35 inline
@@ -126,7 +128,7 @@ PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_def
                             backbone_stride=16, backbone_blocks=11, maxiter_update=10,
                             long_update_delay=10, idle_backbone_threads=2, init_threads=2,
                             fail_update_delay=1, fail_update_iters=3, fail_update_forward=False,
-                            fail_cancels_init=True, init_fc6="ridge")
+                            fail_cancels_init=True, fail_cancels_long=True, init_fc6="ridge")
 
 
 def cpu_has_bf16() -> bool:
@@ -305,6 +307,11 @@ class MDNetParams:
     #: at its next step; the jittered scenes, replicates and its iterations are dropped) and
     #: starts the short-term update at once, from the head init trained inline
     fail_cancels_init: bool | None = None
+    #: the same for a long-term refresh in flight: it is given up rather than brought
+    #: forward (a 10-iteration job hurried to land ~5 frames after it was asked for kept a
+    #: failed frame's successor waiting 50-85 ms at 1080p), and the short-term update starts
+    #: at once from the weights the frames score with
+    fail_cancels_long: bool | None = None
     #: the same for the long-term update (every long_interval frames, a refresh that nothing
     #: waits for), so its job has time to finish on a loaded CPU; 0 = update_delay
     long_update_delay: int | None = None

@@ -208,7 +208,7 @@ class _Job:
         #: memory, ``reads_bank``, gathers its rows first, in its own thread): the frame path
         #: waits for it before writing to the memory's ring
         self.gathered = threading.Event()
-        #: set when the frame path has given up on the job (fail_cancels_init): it stops at
+        #: set when the frame path has given up on the job (fail_cancels_*): it stops at
         #: its next step and its results are never used
         self.cancelled = threading.Event()
         if not reads_bank:
@@ -467,8 +467,9 @@ class MDNetTracker(Tracker):
             self._start(kind)
             return
         p = self.params
-        if kind == "short" and self._job.kind == "init" and p.fail_cancels_init:
-            self._abandon()  # relearn now from the inline head, not after the rest lands
+        if kind == "short" and ((self._job.kind == "init" and p.fail_cancels_init)
+                                or (self._job.kind == "long" and p.fail_cancels_long)):
+            self._abandon()  # relearn now from the head the frames score with
             self._pending = None
             self._start(kind)
             return
