@@ -312,8 +312,9 @@ class MDNetParams:
     #: failed frame's successor waiting 50-85 ms at 1080p), and the short-term update starts
     #: at once from the weights the frames score with
     fail_cancels_long: bool | None = None
-    #: the same for the long-term update (every long_interval frames, a refresh that nothing
-    #: waits for), so its job has time to finish on a loaded CPU; 0 = update_delay
+    #: frames between a long-term update's trigger and its landing (every long_interval
+    #: frames, a refresh that nothing waits for), so its job has time to finish on a loaded
+    #: CPU; 0 = update_delay
     long_update_delay: int | None = None
     #: with deferred updates, this many of the first frame's maxiter_init iterations run in
     #: the background (landing at frame update_delay) instead of inside init
