@@ -770,11 +770,10 @@ class MDNetTracker(Tracker):
                 if k and not job.cancelled.is_set():  # given up on: no more passes
                     fmap = self._crop_features([crop])
                     parts.append(self._scene_samples(fmap, sc, k, samples, picks))
-            if job.cancelled.is_set():
-                return pos0[:0], neg0[:0]  # train on nothing, land nothing
+            # given up on during the scenes, this passes no replicate chunk at all
             rep = self._replicate_features(plan, job.cancelled) if plan is not None else None
             if job.cancelled.is_set():
-                return pos0[:0], neg0[:0]
+                return pos0[:0], neg0[:0]  # train on nothing, land nothing
             pos_f, neg_f, bb_f, bb_boxes = self._join(parts, rep)
             if len(bb_boxes) > p.n_bbreg:
                 keep = sub_rng.permutation(len(bb_boxes))[:p.n_bbreg]
@@ -847,7 +846,7 @@ class MDNetTracker(Tracker):
         else:
             chunks = []
             for s in range(0, len(crops), REPLICATE_CHUNK):
-                if stop.is_set():
+                if stop.is_set():  # empty: the job checks ``stop`` and drops them
                     return torch.zeros(0), torch.zeros(0), torch.zeros(0), np.zeros((0, 4))
                 chunks.append(self._crop_features(crops[s:s + REPLICATE_CHUNK]))
             fmaps = torch.cat(chunks)
