@@ -15,6 +15,7 @@ import pytest
 
 from stt_bench.contract.tracker import TrackerUnavailable
 from stt_bench.execution.jobs import job_seed
+from stt_bench.execution.manifest import cpu_vector_flags
 from stt_bench.execution.runner import RunError, run_benchmark
 from stt_bench.registry import Registry
 from stt_bench.results.parser import read_boxes, read_times
@@ -142,8 +143,17 @@ def test_manifest_records_the_run(toy_registry: Registry, toy_root: Path, tmp_pa
     assert m["seed"] == 7 and m["status"] == "finished"
     assert m["environment"]["python"] and m["environment"]["numpy"] and m["environment"]["cpu"]
     assert m["environment"]["opencv"] and "opencv" in m["environment"]["threads"]
+    assert isinstance(m["environment"]["cpu_flags"], list)
     assert m["started"] <= m["ended"]
     assert m["tracker_source"] == str(TOY_PLUGIN)
+
+
+def test_cpu_vector_flags_pick_the_kernel_flags_in_a_fixed_order() -> None:
+    info = ("processor\t: 0\nmodel name\t: AMD EPYC\n"
+            "flags\t\t: fpu sse avx512_bf16 avx2 fma avx512f sha_ni avx512_vnni\n")
+    assert cpu_vector_flags(info) == ["avx2", "fma", "avx512f", "avx512_vnni", "avx512_bf16"]
+    assert cpu_vector_flags("Features\t: fp asimd\n") == []  # an ARM CPU: none of them
+    assert cpu_vector_flags("") == []
 
 
 def test_seeds_depend_on_names_only() -> None:

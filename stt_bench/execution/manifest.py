@@ -13,7 +13,8 @@ from typing import Any
 
 from stt_bench.results.store import ResultFileError, atomic_write_text
 
-__all__ = ["cpu_model", "environment", "now_iso", "record_run"]
+__all__ = ["VECTOR_FLAGS", "cpu_model", "cpu_vector_flags", "environment", "now_iso",
+           "record_run"]
 
 
 def now_iso() -> str:
@@ -38,6 +39,28 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+#: the CPU flags that pick different kernels: hosts sold under one model name ("AMD EPYC")
+#: differ in them, and with them in speed (2-3x at 1080p) and, for the bf16 paths that run only
+#: where bf16 is native (stt_mdnet's "cpu" settings), in boxes
+VECTOR_FLAGS = ("avx2", "fma", "avx512f", "avx512_vnni", "avx_vnni", "avx512_bf16", "amx_tile",
+                "amx_bf16", "amx_int8")
+
+
+def cpu_vector_flags(cpuinfo: str | None = None) -> list[str]:
+    """The :data:`VECTOR_FLAGS` this CPU has (Linux /proc/cpuinfo; [] where it cannot tell)."""
+    if cpuinfo is None:
+        try:
+            cpuinfo = Path("/proc/cpuinfo").read_text()
+        except OSError:
+            return []
+    for line in cpuinfo.splitlines():
+        key, _, value = line.partition(":")
+        if key.strip().lower() in ("flags", "features"):
+            have = set(value.split())
+            return [f for f in VECTOR_FLAGS if f in have]
+    return []
+
+
 def environment() -> dict[str, Any]:
     """Versions of the interpreter and numeric libraries, the CPU and the thread settings."""
     env: dict[str, Any] = {
@@ -45,6 +68,7 @@ def environment() -> dict[str, Any]:
         "python": sys.version.split()[0],
         "platform": platform.platform(),
         "cpu": cpu_model(),
+        "cpu_flags": cpu_vector_flags(),
         "cpu_count": os.cpu_count(),
         "numpy": _dist_version("numpy"),
         "opencv": None,
