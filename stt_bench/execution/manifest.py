@@ -40,8 +40,8 @@ def cpu_model() -> str:
 
 
 #: the CPU flags that pick different kernels: hosts sold under one model name ("AMD EPYC")
-#: differ in them, and with them in speed (2-3x at 1080p) and, for the bf16 paths that run only
-#: where bf16 is native (stt_mdnet's "cpu" settings), in boxes
+#: differ in them, and with them in speed (2-3x at 1080p) and, for a tracker whose bf16 paths
+#: run only where bf16 is native, in boxes
 VECTOR_FLAGS = ("avx2", "fma", "avx512f", "avx512_vnni", "avx_vnni", "avx512_bf16", "amx_tile",
                 "amx_bf16", "amx_int8")
 
