@@ -31,7 +31,7 @@ import torch
 from stt_bench import load_dataset
 from stt_bench.contract import track_frames
 from stt_bench.contract.tracker import close_tracker
-from stt_bench.execution.manifest import cpu_model, cpu_vector_flags
+from stt_bench.execution.manifest import cpu_summary
 from stt_bench.registry import default_registry
 
 DEFAULT_VARIANTS = ["ours=ours", "ours-rt=ours:profile=realtime", "rtmdnet=rtmdnet",
@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"dataset={args.dataset} split={args.split} size={args.size} seeds={seeds} "
           f"threads={args.threads} cpus={os.cpu_count()} load={os.getloadavg()[0]:.2f}")
     # one model name covers hosts 3x apart at 1080p: the vector flags tell them apart
-    print(f"cpu: {cpu_model()} [{' '.join(cpu_vector_flags()) or 'no flags read'}]")
+    print(f"cpu: {cpu_summary()}")
     print(f"calibration before: {calibrate():.2f} ms")
     later: dict[str, list[float]] = {v[0]: [] for v in variants}
     inits: dict[str, list[float]] = {v[0]: [] for v in variants}

@@ -40,7 +40,7 @@ from stt_mdnet.tracker import MDNetTracker
 
 from stt_bench.contract.tracker import Tracker, TrackerSpec, build_params, close_tracker
 from stt_bench.evaluation import bootstrap_difference
-from stt_bench.execution.manifest import cpu_model, cpu_vector_flags
+from stt_bench.execution.manifest import cpu_summary
 from stt_bench.registry import default_registry
 
 OTB = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "otb-sample"
@@ -151,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
     seqs = sequences([s for s in args.sequences.split(",") if s], args.frames)
     print(f"threads={args.threads} weights={args.weights} frames={SIZE[0]}x{SIZE[1]} "
           f"seeds={seeds} overrides={overrides}")
-    print(f"cpu: {cpu_model()} [{' '.join(cpu_vector_flags()) or 'no flags read'}]")
+    print(f"cpu: {cpu_summary()}")
     for label, prof, sets in variants:
         print(f"variant {label}: profile={prof} {sets}")
     print(f"calibration: conv1-3 fp32 on 263x263 = {calibrate(args.threads):.1f} ms "

@@ -13,8 +13,8 @@ from typing import Any
 
 from stt_bench.results.store import ResultFileError, atomic_write_text
 
-__all__ = ["VECTOR_FLAGS", "cpu_model", "cpu_vector_flags", "environment", "now_iso",
-           "record_run"]
+__all__ = ["VECTOR_FLAGS", "cpu_model", "cpu_summary", "cpu_vector_flags", "environment",
+           "now_iso", "record_run"]
 
 
 def now_iso() -> str:
@@ -28,14 +28,19 @@ def _dist_version(name: str) -> str | None:
         return None
 
 
+def _cpuinfo() -> str:
+    """Linux's /proc/cpuinfo ("" where there is none)."""
+    try:
+        return Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return ""
+
+
 def cpu_model() -> str:
     """The CPU model name (Linux /proc/cpuinfo), falling back to platform.processor()."""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.lower().startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
+    for line in _cpuinfo().splitlines():
+        if line.lower().startswith("model name"):
+            return line.split(":", 1)[1].strip()
     return platform.processor() or platform.machine()
 
 
@@ -48,17 +53,17 @@ VECTOR_FLAGS = ("avx2", "fma", "avx512f", "avx512_vnni", "avx_vnni", "avx512_bf1
 
 def cpu_vector_flags(cpuinfo: str | None = None) -> list[str]:
     """The :data:`VECTOR_FLAGS` this CPU has (Linux /proc/cpuinfo; [] where it cannot tell)."""
-    if cpuinfo is None:
-        try:
-            cpuinfo = Path("/proc/cpuinfo").read_text()
-        except OSError:
-            return []
-    for line in cpuinfo.splitlines():
+    for line in (_cpuinfo() if cpuinfo is None else cpuinfo).splitlines():
         key, _, value = line.partition(":")
         if key.strip().lower() in ("flags", "features"):
             have = set(value.split())
             return [f for f in VECTOR_FLAGS if f in have]
     return []
+
+
+def cpu_summary() -> str:
+    """One line for a benchmark's header: the model name and its vector flags."""
+    return f"{cpu_model()} [{' '.join(cpu_vector_flags()) or 'no flags read'}]"
 
 
 def environment() -> dict[str, Any]:
