@@ -36,9 +36,9 @@ def _cpuinfo() -> str:
         return ""
 
 
-def cpu_model() -> str:
+def cpu_model(cpuinfo: str | None = None) -> str:
     """The CPU model name (Linux /proc/cpuinfo), falling back to platform.processor()."""
-    for line in _cpuinfo().splitlines():
+    for line in (_cpuinfo() if cpuinfo is None else cpuinfo).splitlines():
         if line.lower().startswith("model name"):
             return line.split(":", 1)[1].strip()
     return platform.processor() or platform.machine()
@@ -63,17 +63,19 @@ def cpu_vector_flags(cpuinfo: str | None = None) -> list[str]:
 
 def cpu_summary() -> str:
     """One line for a benchmark's header: the model name and its vector flags."""
-    return f"{cpu_model()} [{' '.join(cpu_vector_flags()) or 'no flags read'}]"
+    info = _cpuinfo()
+    return f"{cpu_model(info)} [{' '.join(cpu_vector_flags(info)) or 'no flags read'}]"
 
 
 def environment() -> dict[str, Any]:
     """Versions of the interpreter and numeric libraries, the CPU and the thread settings."""
+    info = _cpuinfo()
     env: dict[str, Any] = {
         "stt_bench": _dist_version("stt-bench"),
         "python": sys.version.split()[0],
         "platform": platform.platform(),
-        "cpu": cpu_model(),
-        "cpu_flags": cpu_vector_flags(),
+        "cpu": cpu_model(info),
+        "cpu_flags": cpu_vector_flags(info),
         "cpu_count": os.cpu_count(),
         "numpy": _dist_version("numpy"),
         "opencv": None,
