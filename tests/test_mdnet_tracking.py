@@ -139,3 +139,27 @@ def test_ridge_fc6_separates_the_first_frames_samples() -> None:
     assert torch.equal(first, tracker.net.branch_weight)
     with pytest.raises(ValueError, match="init_fc6"):
         OursParams(init_fc6="lda")  # type: ignore[arg-type]
+
+
+def test_scene_cap_scales_a_large_crop_down_about_its_centre() -> None:
+    """``scene_max_px``: a scoring crop over the cap keeps its centre and aspect and shrinks
+    to about that area (up to crop_quantum's rounding); a crop under it is untouched."""
+    from stt_mdnet.tracker import MDNetTracker
+
+    tracker = MDNetTracker(OursParams(weights="random", scene_max_px=40_000), seed=0)
+    target = np.array([60.0, 20.0])
+    wide = np.array([100.0, 100.0, 900.0, 300.0])
+    free, capped = tracker._scene(wide, target), tracker._scene(wide, target, max_px=40_000)
+    assert free.size[0] * free.size[1] > 4 * 40_000
+    assert capped.size[0] * capped.size[1] <= 1.2 * 40_000
+    shrink = capped.ratio / free.ratio
+    assert shrink[0] == pytest.approx(shrink[1]) and shrink[0] < 1
+    np.testing.assert_allclose(capped.origin + np.array(capped.size) / capped.ratio / 2,
+                               free.origin + np.array(free.size) / free.ratio / 2)
+    small = np.array([100.0, 100.0, 90.0, 30.0])
+    kept, plain = tracker._scene(small, target, max_px=40_000), tracker._scene(small, target)
+    assert kept.size == plain.size
+    np.testing.assert_array_equal(kept.ratio, plain.ratio)
+    np.testing.assert_array_equal(kept.origin, plain.origin)
+    with pytest.raises(ValueError, match="scene_max_px"):
+        OursParams(scene_max_px=-1)

@@ -329,11 +329,15 @@ class MDNetTracker(Tracker):
         return box
 
     def _scene(self, scene_box: np.ndarray, target_wh: np.ndarray, jitter: float = 1.0,
-               shift: tuple[float, float] = (0.0, 0.0)) -> _Scene:
-        """Crop geometry putting the target at ``img_size * jitter`` pixels (anisotropic)."""
+               shift: tuple[float, float] = (0.0, 0.0), max_px: int = 0) -> _Scene:
+        """Crop geometry putting the target at ``img_size * jitter`` pixels (anisotropic);
+        a crop over ``max_px`` pixels (when > 0) is scaled down to that area as a whole."""
         p = self.params
         ratio = p.img_size * jitter / np.maximum(target_wh, 1e-6)
         want = scene_box[2:] * ratio
+        if max_px > 0 and want[0] * want[1] > max_px:
+            shrink = float(np.sqrt(max_px / (want[0] * want[1])))
+            ratio, want = ratio * shrink, want * shrink
         q = max(1, int(p.crop_quantum))
         if q == 1:
             size = np.maximum(want.astype(int), 1)
@@ -871,7 +875,8 @@ class MDNetTracker(Tracker):
         wh = self.img_wh
         cands = gen_samples("gaussian", self.target, p.n_samples, self.rng, wh, self.trans,
                             p.scale_f, valid=True, min_size=p.sample_min_size)
-        sc = self._scene(self._scene_box(cands, clamp=True), self.target[2:])
+        sc = self._scene(self._scene_box(cands, clamp=True), self.target[2:],
+                         max_px=p.scene_max_px)
         fmap = self._features(image, sc)
         with torch.inference_mode():
             feats = self._pool(fmap, cands, sc)
