@@ -91,25 +91,25 @@ def test_training_curves_prints_each_checkpoint_and_draws_one_panel_per_variant(
 @pytest.mark.parametrize("tracker", ["ours", "rtmdnet", "ours-noinst"])
 def test_the_realtime_profile_runs_an_untrained_head_on_its_own_backbone(tracker: str) -> None:
     """The shipped cards name the untrained head for the realtime profile's backbone (11
-    blocks, stride 16), for 14 blocks at stride 16 (the previous realtime features) and for
-    the measured stride-8 options (11 and 12 blocks): at 14 and 12 blocks it is the 14-block
-    head's draws (fc4-fc5 keep their shape, 96 channels), at 11 blocks fc4 takes 64 x 3 x 3
-    inputs at either stride."""
+    blocks, stride 8), for the earlier realtime features (11 and 14 blocks at stride 16) and
+    for the 12-block option: at 14 and 12 blocks it is the 14-block head's draws (fc4-fc5
+    keep their shape, 96 channels), at 11 blocks fc4 takes 64 x 3 x 3 inputs at either
+    stride."""
     import torch
     from stt_mdnet.config import OursNoInstParams, OursParams, RTMDNetParams
     from stt_mdnet.weights import build_network, resolve_weights, shared_for
 
     cls = {"ours": OursParams, "rtmdnet": RTMDNetParams, "ours-noinst": OursNoInstParams}[tracker]
     fast, realtime = cls(), cls(profile="realtime")
-    before = cls(profile="realtime", backbone_blocks=14)
-    s8 = cls(profile="realtime", backbone_stride=8)
-    wider = cls(profile="realtime", backbone_stride=8, backbone_blocks=12)
-    assert (realtime.backbone_id, before.backbone_id, s8.backbone_id, wider.backbone_id) == (
-        "mobilenetv2-11-s16", "mobilenetv2-14-s16", "mobilenetv2-11-s8", "mobilenetv2-12-s8")
-    for p in (realtime, before, s8, wider):
+    before = cls(profile="realtime", backbone_blocks=14, backbone_stride=16)
+    s16 = cls(profile="realtime", backbone_stride=16)
+    wider = cls(profile="realtime", backbone_blocks=12)
+    assert (realtime.backbone_id, before.backbone_id, s16.backbone_id, wider.backbone_id) == (
+        "mobilenetv2-11-s8", "mobilenetv2-14-s16", "mobilenetv2-11-s16", "mobilenetv2-12-s8")
+    for p in (realtime, before, s16, wider):
         assert resolve_weights(p.weights, p.backbone_id) is None
     heads = [shared_for(p.weights, p.init_seed, build_network(p), p.backbone_id)
-             for p in (fast, before, wider, realtime, s8)]
+             for p in (fast, before, wider, realtime, s16)]
     assert all(h.keys() == heads[0].keys() for h in heads)
     for same in (heads[1], heads[2]):
         assert all(torch.equal(heads[0][k], same[k]) for k in heads[0])

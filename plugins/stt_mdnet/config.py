@@ -24,6 +24,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "collect_mode": "scene",     # second conv pass on a ~460 px scene for training samples
         "batch_neg_cand": 1024,      # hard-negative mining candidates
         "crop_quantum": 1,           # exact crop size int(scene * 107 / target)
+        "scene_max_px": 0,           # no cap on the scoring crop
         "n_replicates": 100,         # first-frame replicate crops at 192 px
         "jitter": True,              # 7 jittered first-frame scenes
         "maxiter_init": 50,
@@ -59,6 +60,7 @@ PROFILES: dict[str, dict[str, Any]] = {
         "collect_mode": "map",       # spec 12.1: training samples from the scoring feature map
         "batch_neg_cand": 256,       # spec 12.2
         "crop_quantum": 16,          # spec 12.4: few fixed crop sizes (oneDNN re-primes per shape)
+        "scene_max_px": 0,
         # The first frame as faithful's, lighter: 7 jittered scenes, 25 replicate crops (not
         # 100), 50 iterations. With fail_update_interval=1 below, over 30 paired runs (seeds
         # 100-109 on Couple, Crossing, DragonBaby) +4.6 [+1.0, +8.3] AUC points against the
@@ -102,30 +104,33 @@ PROFILES: dict[str, dict[str, Any]] = {
     },
 }
 #: ``realtime`` = fast, with fine-tuning off the frame path (docs/live.md, "latency budget"):
-#: updates train in a background thread and land update_delay frames later (the long-term
-#: refresh long_update_delay = 10 frames later, unless the target is lost) and run 10
-#: iterations, not 15. The first frame runs the backbone on its plain scene only, fits fc6
-#: to its samples by ridge regression (init_fc6) and trains 10 of its 50 iterations on them
-#: inline, on both cores (init_threads=2); the background job pools the jittered scenes and
-#: replicates, trains the other 40 on all of them and refits the box regressor, landing at
-#: frame 60. The frozen backbone runs in ONNX
-#: Runtime where it is installed (torch otherwise): MobileNetV2's first 11 blocks (64
-#: channels) at output stride 16; while no job trains, a frame's backbone pass takes both cores
-#: (idle_backbone_threads=2, the same boxes bit for bit). Hard negatives are ranked in bf16
-#: only where the CPU computes bf16 natively (emulated, the ranking pass is ~7x slower than
-#: fp32). A failed frame starts a 3-iteration short-term update that lands on the next frame
-#: (joined just before that frame's scoring); a job still in flight then (the first frame's,
-#: or a long-term refresh) is given up, not hurried, so no frame waits for a job that had no
-#: time to finish. Chosen on stt-synth-full's train split (docs/mdnet.md has
-#: the tables): 15 inline iterations from a random fc6 had cost the first frame's head most
-#: of its accuracy there; from the ridge fit, 10 inline (the job landing at 60, so that its
-#: 40 iterations are done by then) scored 0.7 [-3.6, +2.5] AUC points below 35 inline
-#: over 72 paired runs for a first frame ~0.25 s shorter; the failed-frame updates scored
+#: updates train in a background thread and land update_delay frames later (the long-term refresh
+#: long_update_delay = 10 frames later, unless the target is lost) and run 10 iterations, not 15.
+#: The first frame runs the backbone on its plain scene only, fits fc6 to its samples by ridge
+#: regression (init_fc6) and trains 10 of its 50 iterations on them inline, on both cores
+#: (init_threads=2); the background job pools the jittered scenes and replicates, trains the other
+#: 40 on all of them and refits the box regressor, landing at frame 60. The frozen backbone runs
+#: in ONNX Runtime where it is installed (torch otherwise): MobileNetV2's first 11 blocks (64
+#: channels) at output stride 8, blocks 7-10 dilated, with the scoring crop capped at 160,000
+#: pixels (scene_max_px; stride 16 and no cap until the last change of 2026-12-24: on the train
+#: split's 100-frame segments this scored +3.4 [+1.2, +5.6] AUC points over it, 224 paired runs,
+#: and the cap keeps a lost target's widened search from making stride 8's worst frames slower);
+#: while no job trains, a frame's backbone pass takes both cores (idle_backbone_threads=2, the
+#: same boxes bit for bit). Hard negatives are ranked in bf16 only where the CPU computes bf16
+#: natively (emulated, the ranking pass is ~7x slower than fp32). A failed frame starts a
+#: 3-iteration short-term update that lands on the next frame (joined just before that frame's
+#: scoring); a job still in flight then (the first frame's, or a long-term refresh) is given up,
+#: not hurried, so no frame waits for a job that had no time to finish. Chosen on stt-synth-full's
+#: train split (docs/mdnet.md has the tables): 15 inline iterations from a random fc6 had cost the
+#: first frame's head most of its accuracy there; from the ridge fit, 10 inline (the job landing
+#: at 60, so that its 40 iterations are done by then) scored 0.7 [-3.6, +2.5] AUC points below 35
+#: inline over 72 paired runs for a first frame ~0.25 s shorter; the failed-frame updates scored
 #: +5.7 [+1.9, +9.4].
 PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=40,
                             init_deferred_scenes=True, init_update_delay=60,
                             backbone_runtime="auto", mine_bf16="cpu", frame_threads=1,
-                            backbone_stride=16, backbone_blocks=11, maxiter_update=10,
+                            backbone_stride=8, scene_max_px=160_000, backbone_blocks=11,
+                            maxiter_update=10,
                             long_update_delay=10, idle_backbone_threads=2, init_threads=2,
                             fail_update_delay=1, fail_update_iters=3, fail_update_forward=False,
                             fail_cancels_init=True, fail_cancels_long=True, init_fc6="ridge")
@@ -155,8 +160,9 @@ class MDNetParams:
     #: 14 = 96 ch (stride 16 unless dilated)
     backbone_blocks: int | None = None
     #: MobileNetV2's output stride cap: the blocks past it dilate instead (a denser map
-    #: for the RoIAlign); 16 or 32 = no dilation for blocks <= 14 (the realtime profile's:
-    #: half the backbone time of 8 on a ~300 px scene)
+    #: for the RoIAlign); 16 or 32 = no dilation for blocks <= 14 (half the backbone time
+    #: of 8 on a ~300 px scene, but the localisation the first 100 frames need: every
+    #: profile runs 8)
     backbone_stride: int | None = None
     #: MobileNetV2 features are multiplied by this: the online learning rates were set for
     #: VGG-M's RoI features, whose norm is ~70x that of unscaled MobileNetV2 ones. With
@@ -198,6 +204,10 @@ class MDNetParams:
     jitter_shift_px: float = 4.0
     jitter_scale_base: float = 1.1
     crop_quantum: int | None = None
+    #: the scoring scene's crop at most this many pixels (0 = no cap): a larger one is
+    #: scaled down as a whole, so a lost target's widened search costs the backbone no more
+    #: than a scene of this size, with the target under img_size pixels on those frames
+    scene_max_px: int | None = None
     channels_last: bool | None = None
     #: the feature pass in bfloat16 (autocast; also the trainer's on a frozen backbone, fp32
     #: where it trains the convs); the fast profile turns it on only where the CPU has native
@@ -441,6 +451,9 @@ class MDNetParams:
         if self.online_update not in ("inline", "deferred"):
             raise ValueError("online_update must be 'inline' or 'deferred', got "
                              f"{self.online_update!r}")
+        if self.scene_max_px < 0:
+            raise ValueError(f"scene_max_px must be >= 0 pixels (0 = no cap), got "
+                             f"{self.scene_max_px}")
         if self.update_delay < 1:
             raise ValueError(f"update_delay must be >= 1 frame, got {self.update_delay}")
         if self.init_update_delay < 0:
