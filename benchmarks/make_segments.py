@@ -26,6 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from stt_bench import load_dataset
+from stt_bench.boxes import valid_box
+from stt_bench.results.store import atomic_write_text
 
 
 def write_segments(dataset: str, split: str, length: int, starts: list[int],
@@ -40,12 +42,10 @@ def write_segments(dataset: str, split: str, length: int, starts: list[int],
         gt = np.asarray(seq.ground_truth, dtype=float)
         for start in starts:
             rows = gt[start:start + length]
-            first = rows[0] if len(rows) else None
-            if len(rows) < length or first is None or not (
-                    np.all(np.isfinite(first)) and first[2] > 0 and first[3] > 0):
-                print(f"skipped {seq.name} from frame {start}: "
-                      f"{'too short' if len(rows) < length else 'no visible first box'}",
-                      file=sys.stderr)
+            why = "too short" if len(rows) < length else \
+                None if valid_box(rows[0]) else "no visible first box"
+            if why:
+                print(f"skipped {seq.name} from frame {start}: {why}", file=sys.stderr)
                 continue
             folder = out / f"{seq.name}-f{start:04d}"
             img = folder / "img"
@@ -56,9 +56,7 @@ def write_segments(dataset: str, split: str, length: int, starts: list[int],
                     link.unlink()
                 os.symlink(os.path.abspath(seq.frames[start + i]), link)
             lines = "".join(",".join(f"{v:g}" for v in row) + "\n" for row in rows)
-            tmp = folder / "groundtruth_rect.txt.tmp"
-            tmp.write_text(lines)
-            tmp.replace(folder / "groundtruth_rect.txt")
+            atomic_write_text(folder / "groundtruth_rect.txt", lines)
             written.append(folder.name)
     return written
 

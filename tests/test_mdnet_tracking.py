@@ -146,7 +146,7 @@ def test_scene_cap_scales_a_large_crop_down_about_its_centre() -> None:
     to about that area (up to crop_quantum's rounding); a crop under it is untouched."""
     from stt_mdnet.tracker import MDNetTracker
 
-    tracker = MDNetTracker(OursParams(weights="random", scene_max_px=40_000), seed=0)
+    tracker = MDNetTracker(OursParams(weights="random"), seed=0)
     target = np.array([60.0, 20.0])
     wide = np.array([100.0, 100.0, 900.0, 300.0])
     free, capped = tracker._scene(wide, target), tracker._scene(wide, target, max_px=40_000)
