@@ -90,11 +90,10 @@ def test_training_curves_prints_each_checkpoint_and_draws_one_panel_per_variant(
 
 @pytest.mark.parametrize("tracker", ["ours", "rtmdnet", "ours-noinst"])
 def test_the_realtime_profile_runs_an_untrained_head_on_its_own_backbone(tracker: str) -> None:
-    """The shipped cards name the untrained head for the realtime profile's backbone (11
-    blocks, stride 8), for the earlier realtime features (11 and 14 blocks at stride 16) and
-    for the 12-block option: at 14 and 12 blocks it is the 14-block head's draws (fc4-fc5
-    keep their shape, 96 channels), at 11 blocks fc4 takes 64 x 3 x 3 inputs at either
-    stride."""
+    """The shipped cards name the untrained head for the realtime profile's backbone (12
+    blocks, stride 8), for its earlier features (11 blocks at stride 8 and 16, 14 blocks at
+    stride 16): at 14 and 12 blocks it is the 14-block head's draws (fc4-fc5 keep their shape,
+    96 channels), at 11 blocks fc4 takes 64 x 3 x 3 inputs at either stride."""
     import torch
     from stt_mdnet.config import OursNoInstParams, OursParams, RTMDNetParams
     from stt_mdnet.weights import build_network, resolve_weights, shared_for
@@ -102,16 +101,17 @@ def test_the_realtime_profile_runs_an_untrained_head_on_its_own_backbone(tracker
     cls = {"ours": OursParams, "rtmdnet": RTMDNetParams, "ours-noinst": OursNoInstParams}[tracker]
     fast, realtime = cls(), cls(profile="realtime")
     before = cls(profile="realtime", backbone_blocks=14, backbone_stride=16)
-    s16 = cls(profile="realtime", backbone_stride=16)
-    wider = cls(profile="realtime", backbone_blocks=12)
-    assert (realtime.backbone_id, before.backbone_id, s16.backbone_id, wider.backbone_id) == (
-        "mobilenetv2-11-s8", "mobilenetv2-14-s16", "mobilenetv2-11-s16", "mobilenetv2-12-s8")
-    for p in (realtime, before, s16, wider):
+    s16 = cls(profile="realtime", backbone_blocks=11, backbone_stride=16)
+    narrower = cls(profile="realtime", backbone_blocks=11)
+    assert (realtime.backbone_id, before.backbone_id, s16.backbone_id, narrower.backbone_id) == (
+        "mobilenetv2-12-s8", "mobilenetv2-14-s16", "mobilenetv2-11-s16", "mobilenetv2-11-s8")
+    for p in (realtime, before, s16, narrower):
         assert resolve_weights(p.weights, p.backbone_id) is None
     heads = [shared_for(p.weights, p.init_seed, build_network(p), p.backbone_id)
-             for p in (fast, before, wider, realtime, s16)]
+             for p in (fast, before, realtime, narrower, s16)]
     assert all(h.keys() == heads[0].keys() for h in heads)
     for same in (heads[1], heads[2]):
         assert all(torch.equal(heads[0][k], same[k]) for k in heads[0])
     assert all(torch.equal(heads[3][k], heads[4][k]) for k in heads[3])
+    assert heads[2]["fc4.0.weight"].shape == (512, 96 * 9)
     assert heads[3]["fc4.0.weight"].shape == (512, 64 * 9)

@@ -110,11 +110,13 @@ PROFILES: dict[str, dict[str, Any]] = {
 #: regression (init_fc6) and trains 10 of its 50 iterations on them inline, on both cores
 #: (init_threads=2); the background job pools the jittered scenes and replicates, trains the other
 #: 40 on all of them and refits the box regressor, landing at frame 60. The frozen backbone runs
-#: in ONNX Runtime where it is installed (torch otherwise): MobileNetV2's first 11 blocks (64
-#: channels) at output stride 8, blocks 7-10 dilated, with the scoring crop capped at 160,000
-#: pixels (scene_max_px; stride 16 and no cap until the last change of 2026-12-24: on the train
-#: split's 100-frame segments this scored +3.4 [+1.2, +5.6] AUC points over it, 224 paired runs,
-#: and the cap keeps a lost target's widened search from making stride 8's worst frames slower);
+#: in ONNX Runtime where it is installed (torch otherwise): MobileNetV2's first 12 blocks (96
+#: channels) at output stride 8, blocks 7-11 dilated, with the scoring crop capped at 160,000
+#: pixels (scene_max_px; the cap keeps a lost target's widened search from making stride 8's
+#: worst frames slower). On the train split's 100-frame segments (224 paired runs) stride 8 with
+#: the cap scored +3.4 [+1.2, +5.6] AUC points over stride 16 (11 blocks), and 12 blocks +3.5
+#: [+1.5, +5.6] more over 11 (docs/mdnet.md, "The train split in 100-frame segments"; judged
+#: once on the test sets, 12 blocks scored +4.0 [+0.0, +8.3] over fast, 60 paired runs);
 #: while no job trains, a frame's backbone pass takes both cores (idle_backbone_threads=2, the
 #: same boxes bit for bit). Hard negatives are ranked in bf16 only where the CPU computes bf16
 #: natively (emulated, the ranking pass is ~7x slower than fp32). A failed frame starts a
@@ -129,7 +131,7 @@ PROFILES: dict[str, dict[str, Any]] = {
 PROFILES["realtime"] = dict(PROFILES["fast"], online_update="deferred", init_deferred_iters=40,
                             init_deferred_scenes=True, init_update_delay=60,
                             backbone_runtime="auto", mine_bf16="cpu", frame_threads=1,
-                            backbone_stride=8, scene_max_px=160_000, backbone_blocks=11,
+                            backbone_stride=8, scene_max_px=160_000, backbone_blocks=12,
                             maxiter_update=10,
                             long_update_delay=10, idle_backbone_threads=2, init_threads=2,
                             fail_update_delay=1, fail_update_iters=3, fail_update_forward=False,
@@ -157,7 +159,8 @@ class MDNetParams:
     #: the seeded random-conv control or weights trained from it)
     backbone: Literal["mobilenetv2", "vggm"] = "mobilenetv2"
     #: MobileNetV2 blocks kept (``features[:n]``): 7 = 32 ch at stride 8, 11 = 64 ch,
-    #: 14 = 96 ch (stride 16 unless dilated)
+    #: 12 = 96 ch (the first 96-channel block; the realtime profile), 14 = 96 ch (stride 16
+    #: unless dilated)
     backbone_blocks: int | None = None
     #: MobileNetV2's output stride cap: the blocks past it dilate instead (a denser map
     #: for the RoIAlign); 16 or 32 = no dilation for blocks <= 14 (half the backbone time
