@@ -27,7 +27,7 @@ import numpy as np
 
 from stt_bench import load_dataset
 from stt_bench.boxes import valid_box
-from stt_bench.results.store import atomic_write_text
+from stt_bench.results.store import atomic_write_text, format_boxes
 
 
 def write_segments(dataset: str, split: str, length: int, starts: list[int],
@@ -55,8 +55,7 @@ def write_segments(dataset: str, split: str, length: int, starts: list[int],
                 if link.is_symlink() or link.exists():
                     link.unlink()
                 os.symlink(os.path.abspath(seq.frames[start + i]), link)
-            lines = "".join(",".join(f"{v:g}" for v in row) + "\n" for row in rows)
-            atomic_write_text(folder / "groundtruth_rect.txt", lines)
+            atomic_write_text(folder / "groundtruth_rect.txt", format_boxes(rows))
             written.append(folder.name)
     return written
 
